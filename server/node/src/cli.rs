@@ -1,0 +1,100 @@
+//! Command-line arguments.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use quadzen_sim::DragCoefficients;
+use quadzen_sim::scenario::ControllerVariant;
+
+/// A quadrotor with rotor drag and the paper's flatness controller (Faessler et al., RA-L 2018).
+#[derive(Debug, Parser)]
+#[command(name = "quadzen", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Fly one scenario with the flatness controller and print the tracking error.
+    Fly(FlyArgs),
+    /// Reproduce the layout of the paper's Table I: each trajectory under no drag
+    /// compensation and the circle- and lemniscate-identified coefficients.
+    Eval(EvalArgs),
+    /// List the built-in scenarios.
+    Scenarios,
+}
+
+/// The controller variant on the command line.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum ControllerArg {
+    /// D = 0, k_h = 0.
+    NoDrag,
+    /// Compensates the scenario's (or `--drag`) coefficients.
+    DragAware,
+}
+
+impl From<ControllerArg> for ControllerVariant {
+    fn from(c: ControllerArg) -> Self {
+        match c {
+            ControllerArg::NoDrag => ControllerVariant::NoDrag,
+            ControllerArg::DragAware => ControllerVariant::DragAware,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct FlyArgs {
+    /// A scenario file, or the name of a built-in scenario (`quadzen scenarios` lists them).
+    #[arg(long, short)]
+    pub scenario: String,
+    /// Override the scenario's controller variant.
+    #[arg(long, value_enum)]
+    pub controller: Option<ControllerArg>,
+    /// Drag coefficients for the drag-aware controller: dx,dy,dz,kh (implies drag-aware unless
+    /// --controller says otherwise).
+    #[arg(long, value_parser = parse_drag)]
+    pub drag: Option<DragCoefficients>,
+    /// Write one row per control step to this CSV file.
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Print the result as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// Scenarios to evaluate (files or built-in names); default: circle and lemniscate.
+    #[arg(long, short)]
+    pub scenario: Vec<String>,
+    /// Print the table as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Parses `dx,dy,dz,kh`.
+pub fn parse_drag(s: &str) -> Result<DragCoefficients, String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    if parts.len() != 4 {
+        return Err(format!(
+            "expected four comma-separated numbers dx,dy,dz,kh, got {} in `{s}`",
+            parts.len()
+        ));
+    }
+    let mut x = [0.0; 4];
+    for (i, (p, name)) in parts.iter().zip(["dx", "dy", "dz", "kh"]).enumerate() {
+        x[i] = p
+            .parse::<f64>()
+            .map_err(|e| format!("{name} = `{p}`: {e}"))?;
+        if !x[i].is_finite() || x[i] < 0.0 {
+            return Err(format!("{name} = {p}: must be a finite number >= 0"));
+        }
+    }
+    Ok(DragCoefficients {
+        dx: x[0],
+        dy: x[1],
+        dz: x[2],
+        kh: x[3],
+    })
+}

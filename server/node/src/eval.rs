@@ -1,0 +1,121 @@
+//! `quadzen eval`: the layout of the paper's Table I, and error by speed on ramps.
+
+use anyhow::Result;
+use quadzen_sim::scenario::ControllerVariant;
+use quadzen_sim::{DragCoefficients, FlightReport, Scenario};
+
+use crate::cli::EvalArgs;
+use crate::fly::{SpeedBins, is_ramp};
+use crate::scenarios;
+
+/// The three conditions of Table I.
+pub const CONDITIONS: [(&str, Option<DragCoefficients>); 3] = [
+    ("no-drag", None),
+    ("circle-id", Some(DragCoefficients::CIRCLE_ID)),
+    ("lemniscate-id", Some(DragCoefficients::LEMNISCATE_ID)),
+];
+
+struct Row {
+    trajectory: String,
+    condition: &'static str,
+    report: FlightReport,
+    bins: SpeedBins,
+}
+
+pub fn run(args: &EvalArgs) -> Result<()> {
+    let names = if args.scenario.is_empty() {
+        vec!["circle".to_string(), "lemniscate".to_string()]
+    } else {
+        args.scenario.clone()
+    };
+    let scenarios: Vec<Scenario> = names
+        .iter()
+        .map(|n| scenarios::load(n))
+        .collect::<Result<_>>()?;
+
+    let jobs: Vec<(&Scenario, &'static str, Option<DragCoefficients>)> = scenarios
+        .iter()
+        .flat_map(|s| CONDITIONS.iter().map(move |(c, d)| (s, *c, *d)))
+        .collect();
+    // Independent flights: one thread each.
+    let rows: Vec<Row> = std::thread::scope(|scope| {
+        let handles: Vec<_> = jobs
+            .iter()
+            .map(|(s, condition, drag)| {
+                scope.spawn(move || {
+                    let mut s = (*s).clone();
+                    match drag {
+                        None => s.set_controller(ControllerVariant::NoDrag, None),
+                        Some(d) => s.set_controller(ControllerVariant::DragAware, Some(*d)),
+                    }
+                    let mut bins = SpeedBins::default();
+                    let report = quadzen_sim::fly(&s, |rec, measured| {
+                        if measured {
+                            bins.push(rec);
+                        }
+                    });
+                    Row {
+                        trajectory: s.name.clone(),
+                        condition,
+                        report,
+                        bins,
+                    }
+                })
+            })
+            .collect();
+        handles.into_iter().filter_map(|h| h.join().ok()).collect()
+    });
+
+    if args.json {
+        let rows: Vec<_> = rows
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "trajectory": r.trajectory,
+                    "condition": r.condition,
+                    "max_cm": 100.0 * r.report.tracking.max,
+                    "std_cm": 100.0 * r.report.tracking.std,
+                    "rmse_cm": 100.0 * r.report.tracking.rmse,
+                    "samples": r.report.tracking.samples,
+                    "crash": r.report.crash,
+                })
+            })
+            .collect();
+        println!("{}", serde_json::json!({ "rows": rows }));
+        return Ok(());
+    }
+
+    println!(
+        "Table I layout (simulated; the paper's real-flight values in docs/README): errors in cm"
+    );
+    println!(
+        "{:<16} {:<14} {:>14} {:>14} {:>10}  crash",
+        "trajectory", "condition", "max |E_p|", "std |E_p|", "E_a"
+    );
+    for r in &rows {
+        let t = &r.report.tracking;
+        println!(
+            "{:<16} {:<14} {:>14.2} {:>14.2} {:>10.2}  {}",
+            r.trajectory,
+            r.condition,
+            100.0 * t.max,
+            100.0 * t.std,
+            100.0 * t.rmse,
+            r.report.crash.map_or("none".to_string(), |c| c.to_string())
+        );
+    }
+    for s in &scenarios {
+        if is_ramp(&s.path) {
+            println!("\n{}: RMS |E_p| by reference speed (P Fig. 6-7)", s.name);
+            let cols: Vec<(&str, &SpeedBins)> = rows
+                .iter()
+                .filter(|r| r.trajectory == s.name)
+                .map(|r| (r.condition, &r.bins))
+                .collect();
+            if let Some((_, first)) = cols.first() {
+                first.print(&cols);
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,65 @@
+//! Gains and limits of the position and attitude controllers (notes §3).
+
+use serde::{Deserialize, Serialize};
+
+/// Feedback gains of the cascaded controller, P (32) and the attitude law of Faessler 2015.
+/// Defaults are the paper's public code (notes §3).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Gains {
+    /// Horizontal position gain, 1/s^2. Default 10.
+    pub kp_xy: f64,
+    /// Horizontal velocity gain, 1/s. Default 4.
+    pub kd_xy: f64,
+    /// Vertical position gain, 1/s^2. Default 15 (the racer used 20).
+    pub kp_z: f64,
+    /// Vertical velocity gain, 1/s. Default 6.
+    pub kd_z: f64,
+    /// Roll and pitch attitude gain, 1/s. Default 12.
+    pub k_rp: f64,
+    /// Yaw attitude gain, 1/s. Default 5 (the racer used 4).
+    pub k_yaw: f64,
+    /// Clamp on the horizontal position error, m. Default 0.6.
+    pub max_pos_err_xy: f64,
+    /// Clamp on the vertical position error, m. Default 0.3.
+    pub max_pos_err_z: f64,
+    /// Clamp on the horizontal velocity error, m/s. Default 1.0.
+    pub max_vel_err_xy: f64,
+    /// Clamp on the vertical velocity error, m/s. Default 0.75 (the racer used 1.0).
+    pub max_vel_err_z: f64,
+    /// Floor on the collective thrust a_des . z_B before the k_h term, m/s^2. Default 1.
+    pub min_collective: f64,
+}
+
+impl Default for Gains {
+    fn default() -> Self {
+        Self {
+            kp_xy: 10.0,
+            kd_xy: 4.0,
+            kp_z: 15.0,
+            kd_z: 6.0,
+            k_rp: 12.0,
+            k_yaw: 5.0,
+            max_pos_err_xy: 0.6,
+            max_pos_err_z: 0.3,
+            max_vel_err_xy: 1.0,
+            max_vel_err_z: 0.75,
+            min_collective: 1.0,
+        }
+    }
+}
+
+impl Gains {
+    /// Feed-forward only: every feedback gain zero. For checking the flatness terms alone.
+    pub fn feed_forward_only() -> Self {
+        Self {
+            kp_xy: 0.0,
+            kd_xy: 0.0,
+            kp_z: 0.0,
+            kd_z: 0.0,
+            k_rp: 0.0,
+            k_yaw: 0.0,
+            ..Self::default()
+        }
+    }
+}

@@ -1,0 +1,128 @@
+//! The paper's cascaded controller: flatness feed-forward plus position and attitude feedback,
+//! P §V. Outputs a collective thrust and body rates for a low-level rate loop.
+
+mod attitude;
+mod drag_coefficients;
+mod flatness;
+mod gains;
+mod position;
+
+pub use drag_coefficients::DragCoefficients;
+pub use flatness::{ReferenceInputs, reference_inputs};
+pub use gains::Gains;
+
+use serde::{Deserialize, Serialize};
+
+use crate::frames::{Quat, Vec3, skew};
+use crate::trajectory::FlatOutput;
+
+/// What the high-level controller sends to the rate loop: `[c_cmd, w_des]` plus the angular
+/// acceleration feed-forward, P (36)–(38).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RateCommand {
+    /// Mass-normalised collective thrust command c_cmd, m/s^2.
+    pub c_cmd: f64,
+    /// Desired body rates w_des, body frame, rad/s.
+    pub w_des: Vec3,
+    /// Desired angular accelerations dw_des/dt, body frame, rad/s^2.
+    pub w_dot_des: Vec3,
+}
+
+impl RateCommand {
+    /// Whether every component is a finite number.
+    pub fn is_finite(&self) -> bool {
+        self.c_cmd.is_finite()
+            && self.w_des.iter().all(|x| x.is_finite())
+            && self.w_dot_des.iter().all(|x| x.is_finite())
+    }
+}
+
+/// The state estimate the controller sees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Position, world, m.
+    pub p: Vec3,
+    /// Velocity, world, m/s.
+    pub v: Vec3,
+    /// Attitude, world from body.
+    pub q: Quat,
+    /// Body rates, body frame, rad/s.
+    pub w: Vec3,
+}
+
+/// Everything one controller evaluation produced, for logging and observations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    /// The command for the rate loop.
+    pub command: RateCommand,
+    /// The feed-forward reference inputs.
+    pub reference: ReferenceInputs,
+    /// Desired attitude, P (33)–(35).
+    pub q_des: Quat,
+    /// Desired acceleration including gravity, P (31), m/s^2.
+    pub a_des: Vec3,
+}
+
+/// Controller configuration: which drag model it assumes and its gains.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ControllerParams {
+    /// The drag the controller compensates: `DragCoefficients::NONE` for the drag-unaware
+    /// variant.
+    pub drag: DragCoefficients,
+    /// Feedback gains.
+    pub gains: Gains,
+}
+
+/// The flatness-based controller of P §V.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    params: ControllerParams,
+}
+
+impl Controller {
+    /// A controller with the given drag model and gains.
+    pub fn new(params: ControllerParams) -> Self {
+        Self { params }
+    }
+
+    /// Its parameters.
+    pub fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    /// One evaluation of the control law for the reference `flat` and the estimate `est`.
+    pub fn compute(&self, flat: &FlatOutput, est: &Estimate) -> ControlOutput {
+        let ControllerParams { drag, gains } = &self.params;
+        let r_est = est.q.to_rotation_matrix().into_inner();
+        let x_b_est = r_est.column(0).into_owned();
+        let z_b_est = r_est.column(2).into_owned();
+
+        let reference = reference_inputs(flat, drag, &x_b_est, &z_b_est);
+        let r_ref = reference.world_from_body;
+
+        let a_fb = position::feedback_acceleration(gains, &(flat.p - est.p), &(flat.v - est.v));
+        let a_des = position::desired_acceleration(&a_fb, &flat.a, &r_ref, &drag.matrix(), &flat.v);
+        let q_des = position::desired_attitude(&a_des, flat.psi, &x_b_est, &z_b_est);
+        let c_cmd =
+            position::collective_command(&a_des, &r_est, &est.v, drag.kh, gains.min_collective);
+
+        // Reference rates live in the reference body frame; rotate them into the estimated one
+        // (notes §3): w_des = R^T R_ref w_ref + w_fb, P (37);
+        // w'_des = R^T R_ref w'_ref - [w]x R^T R_ref w_ref, P (38).
+        let est_from_ref = r_est.transpose() * r_ref;
+        let w_ref = est_from_ref * reference.w_body;
+        let w_fb = attitude::feedback_rates(gains, &est.q, &q_des);
+        let w_dot_des = est_from_ref * reference.w_dot_body - skew(&est.w) * w_ref;
+
+        ControlOutput {
+            command: RateCommand {
+                c_cmd,
+                w_des: w_ref + w_fb,
+                w_dot_des,
+            },
+            reference,
+            q_des,
+            a_des,
+        }
+    }
+}

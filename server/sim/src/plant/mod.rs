@@ -1,0 +1,222 @@
+//! The simulated vehicle: P (1)–(5) plus the effects the controller's model leaves out
+//! (drag growing with rotor speed, motors, rate loop and mixer, latency, noise, wind).
+//!
+//! The plant takes rate commands (`RateCommand`) and gives state estimates; all time inside
+//! it advances in fixed physics steps of the rate loop's period, integrated with RK4.
+
+mod latency;
+mod mixer;
+mod noise;
+mod params;
+mod rate_loop;
+mod rigid_body;
+mod state;
+mod wind;
+
+pub use mixer::Mixer;
+pub use params::{Actuation, DragModel, NoiseParams, PlantParams, RateLoopParams, WindParams};
+pub use state::State;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::control::{Estimate, RateCommand};
+use crate::frames::{GRAVITY, Mat3, Vec3};
+use latency::Latency;
+use rate_loop::RateLoop;
+use rigid_body::Inputs;
+use state::RawState;
+use wind::Wind;
+
+/// The simulated quadrotor and its surroundings.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    params: PlantParams,
+    state: State,
+    t: f64,
+    mixer: Mixer,
+    rate_loop: RateLoop,
+    latency: Latency,
+    wind: Wind,
+    rng_wind: ChaCha8Rng,
+    rng_noise: ChaCha8Rng,
+    inertia: Mat3,
+    inertia_inv: Mat3,
+    drag: Vec3,
+    torque_a: Vec3,
+    torque_b: Vec3,
+    /// The rotor thrusts the mixer asked for in the last physics step.
+    rotor_cmd: [f64; 4],
+    /// The command in effect during the last physics step.
+    active_cmd: RateCommand,
+}
+
+impl Plant {
+    /// A plant at rest at the origin. Call `reset` to place it.
+    pub fn new(params: PlantParams) -> Self {
+        let inertia = params.vehicle.inertia_matrix();
+        let inertia_inv = inertia.try_inverse().unwrap_or_else(Mat3::zeros);
+        let hover = params.vehicle.mass * GRAVITY / 4.0;
+        Self {
+            state: State::at_rest(Vec3::zeros(), hover),
+            t: 0.0,
+            mixer: Mixer::new(&params.vehicle),
+            rate_loop: RateLoop::new(&params.rate_loop),
+            latency: Latency::new(params.latency),
+            wind: Wind::new(&params.wind),
+            rng_wind: ChaCha8Rng::seed_from_u64(0),
+            rng_noise: ChaCha8Rng::seed_from_u64(1),
+            inertia,
+            inertia_inv,
+            drag: Vec3::from(params.drag),
+            torque_a: Vec3::from(params.torque_drag_a),
+            torque_b: Vec3::from(params.torque_drag_b),
+            rotor_cmd: [hover; 4],
+            active_cmd: RateCommand::default(),
+            params,
+        }
+    }
+
+    /// Places the vehicle in `state` at time `t` with `cmd` already in effect, and reseeds the
+    /// wind and noise streams from `seed`.
+    pub fn reset(&mut self, state: State, t: f64, cmd: RateCommand, seed: u64) {
+        self.state = state;
+        self.t = t;
+        self.rng_wind = ChaCha8Rng::seed_from_u64(seed);
+        self.rng_noise = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
+        self.wind.reset(&mut self.rng_wind);
+        self.latency.reset(cmd);
+        self.active_cmd = cmd;
+        self.rate_loop.reset();
+        self.rotor_cmd = state.rotor_thrust;
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    /// The true state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// The wind velocity now, world, m/s.
+    pub fn wind_velocity(&self) -> Vec3 {
+        self.wind.velocity()
+    }
+
+    /// The rotor thrust commands of the last physics step, N.
+    pub fn rotor_commands(&self) -> [f64; 4] {
+        self.rotor_cmd
+    }
+
+    /// The mass-normalised collective thrust acting now, including the k_h term, m/s^2.
+    pub fn collective_thrust(&self) -> f64 {
+        let r = self.state.q.to_rotation_matrix().into_inner();
+        let v_air = self.state.v - self.wind.velocity();
+        let v_h = v_air.dot(&(r.column(0) + r.column(1)));
+        let produced = match self.params.actuation {
+            Actuation::Ideal => self.active_cmd.c_cmd,
+            Actuation::Rotors => {
+                self.state.rotor_thrust.iter().sum::<f64>() / self.params.vehicle.mass
+            }
+        };
+        produced + self.params.kh * v_h * v_h
+    }
+
+    /// The state estimate the controller sees now (truth plus noise).
+    pub fn estimate(&mut self) -> Estimate {
+        noise::estimate(&self.state, &self.params.noise, &mut self.rng_noise)
+    }
+
+    /// The state that flies `cmd` in steady conditions: rotor thrusts mixed from the commanded
+    /// thrust and the torque `J w' + w x J w` (A, B and tau_g neglected).
+    pub fn trimmed_rotors(&self, w: &Vec3, cmd: &RateCommand) -> [f64; 4] {
+        let tau = self.inertia * cmd.w_dot_des + w.cross(&(self.inertia * w));
+        self.mixer.mix(self.params.vehicle.mass * cmd.c_cmd, &tau)
+    }
+
+    /// Sends a command now; it takes effect after the plant's latency.
+    pub fn send(&mut self, cmd: RateCommand) {
+        self.latency.send(self.t, cmd);
+    }
+
+    /// Advances by `duration` seconds in equal physics steps no longer than the rate loop's
+    /// period (at least one step).
+    pub fn advance(&mut self, duration: f64) {
+        let n = (duration * self.params.rate_loop.rate_hz).round().max(1.0) as usize;
+        let dt = duration / n as f64;
+        for _ in 0..n {
+            self.physics_step(dt);
+        }
+    }
+
+    /// One rate-loop tick and one RK4 step of length `dt`.
+    pub fn physics_step(&mut self, dt: f64) {
+        let cmd = self.latency.active(self.t);
+        self.active_cmd = cmd;
+        let vehicle = &self.params.vehicle;
+        let actuation = match self.params.actuation {
+            Actuation::Ideal => rigid_body::Actuation::Ideal {
+                cmd,
+                kp: Vec3::from(self.params.rate_loop.kp),
+            },
+            Actuation::Rotors => {
+                let tau = self
+                    .rate_loop
+                    .torque(&cmd, &self.state.w, &self.inertia, dt);
+                self.rotor_cmd = self.mixer.mix(vehicle.mass * cmd.c_cmd, &tau);
+                let motor_tau = if self.params.motor_lag {
+                    vehicle.motor_time_constant
+                } else {
+                    0.0
+                };
+                if motor_tau <= 0.0 {
+                    self.state.rotor_thrust = self.rotor_cmd;
+                }
+                rigid_body::Actuation::Rotors {
+                    f_cmd: self.rotor_cmd,
+                    motor_tau,
+                    arm: (vehicle.arm_x, vehicle.arm_y),
+                    kappa: vehicle.yaw_moment_ratio,
+                    f_hover: vehicle.mass * GRAVITY / 4.0,
+                    gyro: self
+                        .params
+                        .gyroscopic
+                        .then_some((vehicle.thrust_coefficient, vehicle.rotor_inertia)),
+                }
+            }
+        };
+        let inputs = Inputs {
+            inertia: &self.inertia,
+            inertia_inv: &self.inertia_inv,
+            drag: &self.drag,
+            kh: self.params.kh,
+            drag_model: self.params.drag_model,
+            a: &self.torque_a,
+            b: &self.torque_b,
+            wind: self.wind.velocity(),
+            mass: vehicle.mass,
+            actuation,
+        };
+        let x0 = RawState::from_state(&self.state);
+        let k1 = rigid_body::derivative(&x0, &inputs);
+        let k2 = rigid_body::derivative(&x0.add_scaled(&k1, 0.5 * dt), &inputs);
+        let k3 = rigid_body::derivative(&x0.add_scaled(&k2, 0.5 * dt), &inputs);
+        let k4 = rigid_body::derivative(&x0.add_scaled(&k3, dt), &inputs);
+        let x1 = x0
+            .add_scaled(&k1, dt / 6.0)
+            .add_scaled(&k2, dt / 3.0)
+            .add_scaled(&k3, dt / 3.0)
+            .add_scaled(&k4, dt / 6.0);
+        self.state = x1.to_state();
+        self.wind.advance(dt, &mut self.rng_wind);
+        self.t += dt;
+    }
+}

@@ -1,0 +1,151 @@
+//! Plant parameters: the paper's model plus each effect the controller does not know about.
+//! `docs/plant.md` sets each one against what the controller assumes.
+
+use serde::{Deserialize, Serialize};
+
+use crate::vehicle::VehicleParams;
+
+/// How the rotor-drag matrix depends on the rotors' state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DragModel {
+    /// Constant D, as in the paper's model, P (2).
+    Constant,
+    /// Effect (a): drag proportional to rotor speed, i.e. to sqrt(thrust) (Kai et al. 2017,
+    /// notes §1). D is the value at hover; each rotor contributes a quarter of it scaled by
+    /// Omega_i / Omega_hover = sqrt(f_i / f_hover).
+    RotorSpeed,
+}
+
+/// How the rate command becomes a torque and a thrust.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Actuation {
+    /// The controller's own model: c = c_cmd + k_h v_h^2 exactly, and a continuous rate loop
+    /// whose torque is applied as commanded.
+    Ideal,
+    /// Effects (b) and (c): a discrete body-rate loop at `rate_loop.rate_hz`, a prioritising
+    /// mixer, per-rotor thrust limits, first-order motors and rotor yaw moments.
+    Rotors,
+}
+
+/// Body-rate loop on the flight controller, notes §4:
+/// tau = J (K_p (w_des - w) + K_d (w'_des - w') + w'_des) + w x J w.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RateLoopParams {
+    /// Loop rate, Hz; also the physics step. Default 1000; the paper's flight controller ran
+    /// at 4000.
+    pub rate_hz: f64,
+    /// Proportional gains (roll, pitch, yaw), 1/s.
+    pub kp: [f64; 3],
+    /// Derivative gains (roll, pitch, yaw), dimensionless.
+    pub kd: [f64; 3],
+}
+
+impl Default for RateLoopParams {
+    fn default() -> Self {
+        Self {
+            rate_hz: 1000.0,
+            kp: [30.0, 30.0, 10.0],
+            kd: [0.3, 0.3, 0.0],
+        }
+    }
+}
+
+/// Effect (e): zero-mean Gaussian noise on the state estimate the controller sees.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseParams {
+    /// Position standard deviation, m.
+    pub position: f64,
+    /// Velocity standard deviation, m/s.
+    pub velocity: f64,
+    /// Attitude standard deviation, rad (a small rotation about a random axis).
+    pub attitude: f64,
+    /// Body-rate standard deviation, rad/s.
+    pub rate: f64,
+}
+
+/// Effect (f): wind, constant plus gusts; it acts through the airspeed in the drag terms.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WindParams {
+    /// Mean wind velocity, world, m/s.
+    pub mean: [f64; 3],
+    /// Gust standard deviation per axis, m/s (stationary Ornstein–Uhlenbeck process).
+    pub gust_std: [f64; 3],
+    /// Gust correlation time, s. Default 0 means no gusts whatever `gust_std` says.
+    pub gust_time_constant: f64,
+}
+
+/// Everything that defines the simulated vehicle and its surroundings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlantParams {
+    /// Mass, inertia, rotors.
+    pub vehicle: VehicleParams,
+    /// True rotor-drag coefficients (d_x, d_y, d_z), 1/s, P (2). With
+    /// `DragModel::RotorSpeed` these are the values at hover.
+    pub drag: [f64; 3],
+    /// True k_h of the thrust model c = c_cmd + k_h v_h^2, 1/m, P (5). v_h = v^T (x_B + y_B)
+    /// with the airspeed, as in the paper (not the world horizontal speed of its public code).
+    pub kh: f64,
+    /// Constant or rotor-speed-dependent drag.
+    pub drag_model: DragModel,
+    /// Diagonal of A in P (4): torque from the body-frame airspeed, N s.
+    pub torque_drag_a: [f64; 3],
+    /// Diagonal of B in P (4): torque from the body rates, N m s.
+    pub torque_drag_b: [f64; 3],
+    /// Ideal or per-rotor actuation.
+    pub actuation: Actuation,
+    /// First-order motor dynamics with the vehicle's time constant; off means thrusts follow
+    /// their commands at once. Only with `Actuation::Rotors`.
+    pub motor_lag: bool,
+    /// Gyroscopic torque of the rotors, tau_g in P (4). Only with `Actuation::Rotors`.
+    pub gyroscopic: bool,
+    /// The rate loop; its rate is also the physics step.
+    pub rate_loop: RateLoopParams,
+    /// Effect (d): delay between a command and its effect, s.
+    pub latency: f64,
+    /// Effect (e).
+    pub noise: NoiseParams,
+    /// Effect (f).
+    pub wind: WindParams,
+}
+
+impl PlantParams {
+    /// The controller's model exactly: constant drag, no extra effects, torque as commanded.
+    /// `drag` and `kh` are the paper's circle-identified values.
+    pub fn ideal() -> Self {
+        Self {
+            vehicle: VehicleParams::racer(),
+            drag: [0.544, 0.386, 0.0],
+            kh: 0.009,
+            drag_model: DragModel::Constant,
+            torque_drag_a: [0.0; 3],
+            torque_drag_b: [0.0; 3],
+            actuation: Actuation::Ideal,
+            motor_lag: false,
+            gyroscopic: false,
+            rate_loop: RateLoopParams::default(),
+            latency: 0.0,
+            noise: NoiseParams::default(),
+            wind: WindParams::default(),
+        }
+    }
+
+    /// What the paper's model leaves out: drag growing with rotor speed, rotors with motor lag
+    /// and limits, a discrete rate loop and a saturating mixer. The hover drag is chosen so
+    /// that at the circle's thrust (13.24 m/s^2, factor sqrt(13.24/9.81) = 1.16) it matches the
+    /// paper's circle-identified (0.544, 0.386). Latency, noise and wind stay off.
+    pub fn realistic() -> Self {
+        Self {
+            drag: [0.468, 0.332, 0.0],
+            drag_model: DragModel::RotorSpeed,
+            actuation: Actuation::Rotors,
+            motor_lag: true,
+            gyroscopic: true,
+            ..Self::ideal()
+        }
+    }
+}

@@ -1,0 +1,46 @@
+//! Flying a scenario with the baseline controller from start to end, measuring P (39).
+
+use serde::Serialize;
+
+use crate::crash::Crash;
+use crate::flight::StepRecord;
+use crate::metrics::{TrackingStats, TrackingSummary};
+use crate::scenario::Scenario;
+
+/// What one flight of a scenario measured.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FlightReport {
+    /// |E_p| statistics over the measured window (after the warm-up).
+    pub tracking: TrackingSummary,
+    /// Why the flight ended early, if it did.
+    pub crash: Option<Crash>,
+    /// Control steps flown, warm-up included.
+    pub steps: usize,
+}
+
+/// Flies `scenario` with its baseline controller. `on_step` sees every control step's record
+/// and whether it counts towards the metrics.
+pub fn fly(scenario: &Scenario, mut on_step: impl FnMut(&StepRecord, bool)) -> FlightReport {
+    let mut flight = scenario.flight();
+    let warmup = scenario.warmup_steps();
+    let total = scenario.total_steps();
+    let mut stats = TrackingStats::default();
+    let mut steps = 0;
+    for k in 0..total {
+        let rec = flight.step();
+        steps += 1;
+        let measured = k >= warmup;
+        if measured {
+            stats.push(rec.e_p);
+        }
+        on_step(&rec, measured);
+        if flight.crashed().is_some() {
+            break;
+        }
+    }
+    FlightReport {
+        tracking: stats.summary(),
+        crash: flight.crashed(),
+        steps,
+    }
+}

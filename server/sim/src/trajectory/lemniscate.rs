@@ -1,0 +1,79 @@
+//! The horizontal Gerono lemniscate of P §VII-B, as a function of its phase `phi`.
+
+use std::f64::consts::SQRT_2;
+
+use super::phase::Jet;
+use crate::frames::Vec3;
+
+/// `x = a cos(phi)`, `y = a sin(phi) cos(phi) = (a/2) sin(2 phi)` about a centre, in the
+/// horizontal plane (P §VII-B uses a = 2 and phi = sqrt(2) t).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Lemniscate {
+    center: Vec3,
+    size: f64,
+}
+
+impl Lemniscate {
+    /// A lemniscate of half-width `size` (the `a` above, m) about `center`.
+    pub(crate) fn new(center: Vec3, size: f64) -> Self {
+        Self { center, size }
+    }
+
+    /// `max |df/dphi|`: with `s = sin^2(phi)`, `|df/dphi|^2 = a^2 (s + (1 - 2 s)^2)`, largest
+    /// at `s = 1` (phi = pi/2, the crossing point) where it is `2 a^2`.
+    #[inline]
+    pub(crate) fn max_speed_per_phase_rate(&self) -> f64 {
+        self.size * SQRT_2
+    }
+
+    /// The point and its derivatives with respect to phi.
+    #[inline]
+    pub(crate) fn jet(&self, phi: f64) -> Jet {
+        let a = self.size;
+        let (s1, c1) = phi.sin_cos();
+        let (s2, c2) = (2.0 * phi).sin_cos();
+        // x = a cos(phi): derivatives cycle -sin, -cos, sin, cos.
+        // y = (a/2) sin(2 phi): each derivative brings a factor 2 and a quarter turn.
+        Jet([
+            self.center + Vec3::new(a * c1, 0.5 * a * s2, 0.0),
+            Vec3::new(-a * s1, a * c2, 0.0),
+            Vec3::new(-a * c1, -2.0 * a * s2, 0.0),
+            Vec3::new(a * s1, -4.0 * a * c2, 0.0),
+            Vec3::new(a * c1, 8.0 * a * s2, 0.0),
+        ])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lemniscate_phi_derivatives_match_finite_differences() {
+        let h = 1e-4;
+        let curve = Lemniscate::new(Vec3::new(0.5, 0.0, 2.0), 2.0);
+        for k in 0..30 {
+            let phi = -4.0 + 0.29 * f64::from(k);
+            let jet = curve.jet(phi);
+            let (plus, minus) = (curve.jet(phi + h), curve.jet(phi - h));
+            for n in 0..4 {
+                let fd = (plus.0[n] - minus.0[n]) / (2.0 * h);
+                let err = (fd - jet.0[n + 1]).norm();
+                assert!(err < 1e-6, "order {} err {err}", n + 1);
+            }
+        }
+    }
+
+    #[test]
+    fn lemniscate_max_phase_speed_is_a_sqrt2_at_the_crossing() {
+        let curve = Lemniscate::new(Vec3::zeros(), 2.0);
+        let mut max = 0.0_f64;
+        for k in 0..=100_000 {
+            let phi = std::f64::consts::TAU * f64::from(k) / 100_000.0;
+            max = max.max(curve.jet(phi).0[1].norm());
+        }
+        assert!((max - curve.max_speed_per_phase_rate()).abs() < 1e-9);
+        let at_crossing = curve.jet(std::f64::consts::FRAC_PI_2).0[1].norm();
+        assert!((at_crossing - 2.0 * SQRT_2).abs() < 1e-12);
+    }
+}

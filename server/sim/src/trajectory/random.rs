@@ -1,0 +1,263 @@
+//! A random smooth trajectory for RL training: per axis, a sum of sinusoids about a centre,
+//! drawn from a seeded RNG and scaled to guaranteed speed and acceleration bounds.
+//!
+//! Reproducibility: the draw uses `ChaCha8Rng::seed_from_u64(seed)` and a fixed draw order
+//! (axis x, y, z; per axis term by term: period, amplitude weight, phase), so the same seed and
+//! the same parameters give the identical trajectory on every platform, for as long as the `rand`
+//! / `rand_chacha` versions (0.9) keep their value stability.
+
+use std::f64::consts::TAU;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::phase::Jet;
+use crate::frames::Vec3;
+
+/// The parameters of a draw, already validated (see `RandomSpec` in `spec.rs`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct RandomParams {
+    /// Centre the sinusoids oscillate about, m.
+    pub(crate) center: Vec3,
+    /// Half-widths of the box the position stays in, per axis, m (>= 0).
+    pub(crate) extent: [f64; 3],
+    /// Sinusoids per axis (>= 1).
+    pub(crate) terms: usize,
+    /// Shortest period, s (> 0).
+    pub(crate) min_period: f64,
+    /// Longest period, s (>= `min_period`).
+    pub(crate) max_period: f64,
+    /// Speed bound, m/s (> 0).
+    pub(crate) v_max: f64,
+    /// Acceleration bound, m/s^2 (> 0).
+    pub(crate) a_max: f64,
+}
+
+/// One term `A sin(omega t + phase)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SineTerm {
+    amplitude: f64,
+    omega: f64,
+    phase: f64,
+}
+
+/// `p_i(t) = c_i + sum_k A_ik sin(omega_ik t + phase_ik)` for each axis `i`.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct RandomSines {
+    center: Vec3,
+    axes: [Vec<SineTerm>; 3],
+}
+
+/// Amplitude weights are drawn from this range rather than from 0 so that no term is
+/// negligibly small and the normalisation by their sum is well conditioned.
+const MIN_WEIGHT: f64 = 0.1;
+
+impl RandomSines {
+    /// Draws a trajectory from `seed`.
+    ///
+    /// Per axis, the amplitudes are weights normalised to sum to the axis extent, so
+    /// `|p_i - c_i| <= extent_i` always. Then every amplitude is multiplied by one common factor
+    /// `<= 1` so that the guaranteed bounds
+    /// `sqrt(sum_i (sum_k A_ik w_ik)^2) <= v_max` and `sqrt(sum_i (sum_k A_ik w_ik^2)^2) <= a_max`
+    /// hold (conservative: the terms rarely peak together, but the bounds can never be broken).
+    pub(crate) fn draw(params: &RandomParams, seed: u64) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut axes: [Vec<SineTerm>; 3] = Default::default();
+        for (terms, extent) in axes.iter_mut().zip(params.extent) {
+            terms.reserve_exact(params.terms);
+            for _ in 0..params.terms {
+                let period = rng.random_range(params.min_period..=params.max_period);
+                let weight = rng.random_range(MIN_WEIGHT..=1.0);
+                let phase = rng.random_range(0.0..TAU);
+                terms.push(SineTerm {
+                    amplitude: weight,
+                    omega: TAU / period,
+                    phase,
+                });
+            }
+            let total: f64 = terms.iter().map(|term| term.amplitude).sum();
+            for term in terms.iter_mut() {
+                term.amplitude *= extent / total;
+            }
+        }
+        let mut sines = Self {
+            center: params.center,
+            axes,
+        };
+        let (v_bound, a_bound) = (sines.speed_bound(), sines.acceleration_bound());
+        let mut scale: f64 = 1.0;
+        if v_bound > params.v_max {
+            scale = scale.min(params.v_max / v_bound);
+        }
+        if a_bound > params.a_max {
+            scale = scale.min(params.a_max / a_bound);
+        }
+        for term in sines.axes.iter_mut().flatten() {
+            term.amplitude *= scale;
+        }
+        sines
+    }
+
+    /// `sqrt(sum_i (sum_k |A_ik| w_ik^order)^2)`, an upper bound on the norm of the
+    /// `order`-th derivative.
+    fn derivative_bound(&self, order: i32) -> f64 {
+        self.axes
+            .iter()
+            .map(|terms| {
+                terms
+                    .iter()
+                    .map(|term| term.amplitude.abs() * term.omega.powi(order))
+                    .sum::<f64>()
+                    .powi(2)
+            })
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// Guaranteed upper bound on the speed, m/s.
+    pub(crate) fn speed_bound(&self) -> f64 {
+        self.derivative_bound(1)
+    }
+
+    /// Guaranteed upper bound on the acceleration norm, m/s^2.
+    pub(crate) fn acceleration_bound(&self) -> f64 {
+        self.derivative_bound(2)
+    }
+
+    /// Position and its time derivatives up to snap at `t`.
+    #[inline]
+    pub(crate) fn jet(&self, t: f64) -> Jet {
+        let mut jet = Jet::default();
+        jet.0[0] = self.center;
+        for (i, terms) in self.axes.iter().enumerate() {
+            for term in terms {
+                let (s, c) = (term.omega * t + term.phase).sin_cos();
+                let w = term.omega;
+                let a1 = term.amplitude * w;
+                let a2 = a1 * w;
+                let a3 = a2 * w;
+                let a4 = a3 * w;
+                // d/dt sin = cos, cos -> -sin: the four derivatives are s, c, -s, -c rotated.
+                jet.0[0][i] += term.amplitude * s;
+                jet.0[1][i] += a1 * c;
+                jet.0[2][i] -= a2 * s;
+                jet.0[3][i] -= a3 * c;
+                jet.0[4][i] += a4 * s;
+            }
+        }
+        jet
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> RandomParams {
+        RandomParams {
+            center: Vec3::new(0.0, 0.0, 2.0),
+            extent: [1.5, 1.5, 0.5],
+            terms: 3,
+            min_period: 2.0,
+            max_period: 8.0,
+            v_max: 3.0,
+            a_max: 4.0,
+        }
+    }
+
+    #[test]
+    fn random_same_seed_gives_identical_samples() {
+        let (a, b) = (
+            RandomSines::draw(&params(), 42),
+            RandomSines::draw(&params(), 42),
+        );
+        assert_eq!(a, b);
+        for k in 0..100 {
+            let t = 0.173 * f64::from(k);
+            assert_eq!(a.jet(t), b.jet(t));
+        }
+    }
+
+    #[test]
+    fn random_different_seeds_give_different_samples() {
+        let (a, b) = (
+            RandomSines::draw(&params(), 1),
+            RandomSines::draw(&params(), 2),
+        );
+        let differs = (0..100).any(|k| {
+            let t = 0.173 * f64::from(k);
+            (a.jet(t).0[0] - b.jet(t).0[0]).norm() > 1e-3
+        });
+        assert!(differs);
+    }
+
+    #[test]
+    fn random_respects_speed_acceleration_and_box_bounds_over_60_s() {
+        for seed in 0..20 {
+            let p = params();
+            let sines = RandomSines::draw(&p, seed);
+            assert!(sines.speed_bound() <= p.v_max * (1.0 + 1e-12));
+            assert!(sines.acceleration_bound() <= p.a_max * (1.0 + 1e-12));
+            for k in 0..=60_000 {
+                let t = 1e-3 * f64::from(k);
+                let jet = sines.jet(t);
+                assert!(
+                    jet.0[1].norm() <= p.v_max * (1.0 + 1e-12),
+                    "seed {seed} t {t}"
+                );
+                assert!(
+                    jet.0[2].norm() <= p.a_max * (1.0 + 1e-12),
+                    "seed {seed} t {t}"
+                );
+                for i in 0..3 {
+                    let offset = (jet.0[0][i] - p.center[i]).abs();
+                    assert!(offset <= p.extent[i] + 1e-12, "seed {seed} axis {i}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn random_loose_bounds_leave_amplitudes_filling_the_box() {
+        let p = RandomParams {
+            v_max: 1e3,
+            a_max: 1e3,
+            ..params()
+        };
+        let sines = RandomSines::draw(&p, 7);
+        for (terms, extent) in sines.axes.iter().zip(p.extent) {
+            let total: f64 = terms.iter().map(|term| term.amplitude).sum();
+            assert!((total - extent).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn random_time_derivatives_match_finite_differences() {
+        let sines = RandomSines::draw(&params(), 3);
+        let h = 1e-4;
+        for k in 0..50 {
+            let t = 0.61 * f64::from(k);
+            let jet = sines.jet(t);
+            let (plus, minus) = (sines.jet(t + h), sines.jet(t - h));
+            for n in 0..4 {
+                let fd = (plus.0[n] - minus.0[n]) / (2.0 * h);
+                let err = (fd - jet.0[n + 1]).norm();
+                assert!(err < 1e-6 * (1.0 + jet.0[n + 1].norm()), "order {}", n + 1);
+            }
+        }
+    }
+
+    #[test]
+    fn random_zero_extent_axis_stays_at_centre() {
+        let p = RandomParams {
+            extent: [1.0, 1.0, 0.0],
+            ..params()
+        };
+        let sines = RandomSines::draw(&p, 5);
+        for k in 0..100 {
+            let jet = sines.jet(0.3 * f64::from(k));
+            assert_eq!(jet.0[0].z, 2.0);
+            assert_eq!(jet.0[1].z, 0.0);
+        }
+    }
+}
