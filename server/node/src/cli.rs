@@ -77,24 +77,14 @@ pub struct EvalArgs {
 pub fn parse_drag(s: &str) -> Result<DragCoefficients, String> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();
     if parts.len() != 4 {
-        return Err(format!(
-            "expected four comma-separated numbers dx,dy,dz,kh, got {} in `{s}`",
-            parts.len()
-        ));
+        return Err(format!("expected four comma-separated numbers dx,dy,dz,kh, got {} in `{s}`", parts.len()));
     }
     let mut x = [0.0; 4];
     for (i, (p, name)) in parts.iter().zip(["dx", "dy", "dz", "kh"]).enumerate() {
-        x[i] = p
-            .parse::<f64>()
-            .map_err(|e| format!("{name} = `{p}`: {e}"))?;
+        x[i] = p.parse::<f64>().map_err(|e| format!("{name} = `{p}`: {e}"))?;
         if !x[i].is_finite() || x[i] < 0.0 {
             return Err(format!("{name} = {p}: must be a finite number >= 0"));
         }
     }
-    Ok(DragCoefficients {
-        dx: x[0],
-        dy: x[1],
-        dz: x[2],
-        kh: x[3],
-    })
+    Ok(DragCoefficients { dx: x[0], dy: x[1], dz: x[2], kh: x[3] })
 }

@@ -28,15 +28,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     } else {
         args.scenario.clone()
     };
-    let scenarios: Vec<Scenario> = names
-        .iter()
-        .map(|n| scenarios::load(n))
-        .collect::<Result<_>>()?;
+    let scenarios: Vec<Scenario> = names.iter().map(|n| scenarios::load(n)).collect::<Result<_>>()?;
 
-    let jobs: Vec<(&Scenario, &'static str, Option<DragCoefficients>)> = scenarios
-        .iter()
-        .flat_map(|s| CONDITIONS.iter().map(move |(c, d)| (s, *c, *d)))
-        .collect();
+    let jobs: Vec<(&Scenario, &'static str, Option<DragCoefficients>)> =
+        scenarios.iter().flat_map(|s| CONDITIONS.iter().map(move |(c, d)| (s, *c, *d))).collect();
     // Independent flights: one thread each.
     let rows: Vec<Row> = std::thread::scope(|scope| {
         let handles: Vec<_> = jobs
@@ -54,12 +49,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                             bins.push(rec);
                         }
                     });
-                    Row {
-                        trajectory: s.name.clone(),
-                        condition,
-                        report,
-                        bins,
-                    }
+                    Row { trajectory: s.name.clone(), condition, report, bins }
                 })
             })
             .collect();
@@ -85,13 +75,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         return Ok(());
     }
 
-    println!(
-        "Table I layout (simulated; the paper's real-flight values in docs/README): errors in cm"
-    );
-    println!(
-        "{:<16} {:<14} {:>14} {:>14} {:>10}  crash",
-        "trajectory", "condition", "max |E_p|", "std |E_p|", "E_a"
-    );
+    println!("Table I layout (simulated; the paper's real-flight values in docs/README): errors in cm");
+    println!("{:<16} {:<14} {:>14} {:>14} {:>10}  crash", "trajectory", "condition", "max |E_p|", "std |E_p|", "E_a");
     for r in &rows {
         let t = &r.report.tracking;
         println!(
@@ -107,11 +92,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     for s in &scenarios {
         if is_ramp(&s.path) {
             println!("\n{}: RMS |E_p| by reference speed (P Fig. 6-7)", s.name);
-            let cols: Vec<(&str, &SpeedBins)> = rows
-                .iter()
-                .filter(|r| r.trajectory == s.name)
-                .map(|r| (r.condition, &r.bins))
-                .collect();
+            let cols: Vec<(&str, &SpeedBins)> =
+                rows.iter().filter(|r| r.trajectory == s.name).map(|r| (r.condition, &r.bins)).collect();
             if let Some((_, first)) = cols.first() {
                 first.print(&cols);
             }

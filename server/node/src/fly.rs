@@ -15,16 +15,12 @@ use crate::scenarios;
 pub fn run(args: &FlyArgs) -> Result<()> {
     let mut scenario = scenarios::load(&args.scenario)?;
     if args.controller.is_some() || args.drag.is_some() {
-        let variant = args
-            .controller
-            .map_or(ControllerVariant::DragAware, Into::into);
+        let variant = args.controller.map_or(ControllerVariant::DragAware, Into::into);
         scenario.set_controller(variant, args.drag);
     }
     let mut csv = match &args.csv {
         Some(path) => {
-            let mut w = BufWriter::new(
-                File::create(path).with_context(|| format!("creating {}", path.display()))?,
-            );
+            let mut w = BufWriter::new(File::create(path).with_context(|| format!("creating {}", path.display()))?);
             writeln!(w, "{}", csv_log::HEADER)?;
             Some((w, path))
         }
@@ -47,8 +43,7 @@ pub fn run(args: &FlyArgs) -> Result<()> {
         if let Some(e) = io_error {
             return Err(e).with_context(|| format!("writing {}", path.display()));
         }
-        w.flush()
-            .with_context(|| format!("writing {}", path.display()))?;
+        w.flush().with_context(|| format!("writing {}", path.display()))?;
     }
     if args.json {
         let value = serde_json::json!({
@@ -76,10 +71,7 @@ pub fn controller_label(s: &Scenario) -> String {
         ControllerVariant::NoDrag => "no-drag".into(),
         ControllerVariant::DragAware => {
             let d = s.controller.drag;
-            format!(
-                "drag-aware (dx {}, dy {}, dz {}, kh {})",
-                d.dx, d.dy, d.dz, d.kh
-            )
+            format!("drag-aware (dx {}, dy {}, dz {}, kh {})", d.dx, d.dy, d.dz, d.kh)
         }
     }
 }
@@ -135,8 +127,7 @@ impl SpeedBins {
 
     /// RMS |E_p| in bin `i`, m, or None when empty.
     pub fn rms(&self, i: usize) -> Option<f64> {
-        (self.n.get(i).copied().unwrap_or(0) > 0)
-            .then(|| (self.sum_sq[i] / self.n[i] as f64).sqrt())
+        (self.n.get(i).copied().unwrap_or(0) > 0).then(|| (self.sum_sq[i] / self.n[i] as f64).sqrt())
     }
 
     /// Prints columns side by side, one per labelled set of bins.
@@ -148,11 +139,7 @@ impl SpeedBins {
         }
         println!();
         for i in 0..rows {
-            print!(
-                "  {:4.1}-{:4.1} ",
-                i as f64 * BIN_WIDTH,
-                (i + 1) as f64 * BIN_WIDTH
-            );
+            print!("  {:4.1}-{:4.1} ", i as f64 * BIN_WIDTH, (i + 1) as f64 * BIN_WIDTH);
             for (_, b) in columns {
                 match b.rms(i) {
                     Some(x) => print!(" {:11.2} cm", 100.0 * x),

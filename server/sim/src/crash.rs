@@ -20,12 +20,7 @@ pub struct CrashLimits {
 
 impl Default for CrashLimits {
     fn default() -> Self {
-        Self {
-            ground_z: 0.0,
-            box_min: [-20.0, -20.0, -1.0],
-            box_max: [20.0, 20.0, 20.0],
-            max_position_error: 2.0,
-        }
+        Self { ground_z: 0.0, box_min: [-20.0, -20.0, -1.0], box_max: [20.0, 20.0, 20.0], max_position_error: 2.0 }
     }
 }
 

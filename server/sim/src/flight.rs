@@ -68,24 +68,9 @@ impl Flight {
     /// thrusts are those the reference asks for. `seed` seeds noise and wind.
     pub fn reset(&mut self, seed: u64) {
         let flat = self.reference.sample(0.0);
-        let ff = crate::control::reference_inputs(
-            &flat,
-            &self.controller.params().drag,
-            &Vec3::x(),
-            &Vec3::z(),
-        );
-        let cmd = RateCommand {
-            c_cmd: ff.c_cmd,
-            w_des: ff.w_body,
-            w_dot_des: ff.w_dot_body,
-        };
-        let mut state = State {
-            p: flat.p,
-            v: flat.v,
-            q: ff.q_world_from_body,
-            w: ff.w_body,
-            rotor_thrust: [0.0; 4],
-        };
+        let ff = crate::control::reference_inputs(&flat, &self.controller.params().drag, &Vec3::x(), &Vec3::z());
+        let cmd = RateCommand { c_cmd: ff.c_cmd, w_des: ff.w_body, w_dot_des: ff.w_dot_body };
+        let mut state = State { p: flat.p, v: flat.v, q: ff.q_world_from_body, w: ff.w_body, rotor_thrust: [0.0; 4] };
         state.rotor_thrust = self.plant.trimmed_rotors(&state.w, &cmd);
         self.plant.reset(state, 0.0, cmd, seed);
         self.crashed = None;

@@ -36,22 +36,12 @@ impl TrackingStats {
     /// The statistics so far (zeros before any sample).
     pub fn summary(&self) -> TrackingSummary {
         if self.n == 0 {
-            return TrackingSummary {
-                samples: 0,
-                max: 0.0,
-                std: 0.0,
-                rmse: 0.0,
-            };
+            return TrackingSummary { samples: 0, max: 0.0, std: 0.0, rmse: 0.0 };
         }
         let n = self.n as f64;
         let mean = self.sum / n;
         let var = (self.sum_sq / n - mean * mean).max(0.0);
-        TrackingSummary {
-            samples: self.n,
-            max: self.max,
-            std: var.sqrt(),
-            rmse: (self.sum_sq / n).sqrt(),
-        }
+        TrackingSummary { samples: self.n, max: self.max, std: var.sqrt(), rmse: (self.sum_sq / n).sqrt() }
     }
 }
 

@@ -38,9 +38,5 @@ pub fn fly(scenario: &Scenario, mut on_step: impl FnMut(&StepRecord, bool)) -> F
             break;
         }
     }
-    FlightReport {
-        tracking: stats.summary(),
-        crash: flight.crashed(),
-        steps,
-    }
+    FlightReport { tracking: stats.summary(), crash: flight.crashed(), steps }
 }

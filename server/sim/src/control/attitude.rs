@@ -9,9 +9,5 @@ pub(crate) fn feedback_rates(gains: &Gains, q_est: &Quat, q_des: &Quat) -> Vec3 
     let q_e = q_est.inverse() * q_des;
     let q = q_e.quaternion();
     let sign = if q.w >= 0.0 { 2.0 } else { -2.0 };
-    Vec3::new(
-        sign * gains.k_rp * q.i,
-        sign * gains.k_rp * q.j,
-        sign * gains.k_yaw * q.k,
-    )
+    Vec3::new(sign * gains.k_rp * q.i, sign * gains.k_rp * q.j, sign * gains.k_yaw * q.k)
 }

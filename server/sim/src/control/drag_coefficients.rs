@@ -21,26 +21,11 @@ pub struct DragCoefficients {
 
 impl DragCoefficients {
     /// No drag compensation (D = 0, k_h = 0).
-    pub const NONE: Self = Self {
-        dx: 0.0,
-        dy: 0.0,
-        dz: 0.0,
-        kh: 0.0,
-    };
+    pub const NONE: Self = Self { dx: 0.0, dy: 0.0, dz: 0.0, kh: 0.0 };
     /// Identified on the circle, P §VII-C and Table I.
-    pub const CIRCLE_ID: Self = Self {
-        dx: 0.544,
-        dy: 0.386,
-        dz: 0.0,
-        kh: 0.009,
-    };
+    pub const CIRCLE_ID: Self = Self { dx: 0.544, dy: 0.386, dz: 0.0, kh: 0.009 };
     /// Identified on the lemniscate, P §VII-C and Table I.
-    pub const LEMNISCATE_ID: Self = Self {
-        dx: 0.491,
-        dy: 0.236,
-        dz: 0.0,
-        kh: 0.009,
-    };
+    pub const LEMNISCATE_ID: Self = Self { dx: 0.491, dy: 0.236, dz: 0.0, kh: 0.009 };
 
     /// The matrix D.
     pub fn matrix(&self) -> Mat3 {
@@ -49,8 +34,6 @@ impl DragCoefficients {
 
     /// Whether every coefficient is a finite number.
     pub fn is_finite(&self) -> bool {
-        [self.dx, self.dy, self.dz, self.kh]
-            .iter()
-            .all(|x| x.is_finite())
+        [self.dx, self.dy, self.dz, self.kh].iter().all(|x| x.is_finite())
     }
 }

@@ -36,12 +36,7 @@ pub struct ReferenceInputs {
 ///
 /// `x_b_est` and `z_b_est` are the estimated body axes; they are used only when the
 /// reference attitude is not defined by the trajectory (TR §4).
-pub fn reference_inputs(
-    flat: &FlatOutput,
-    drag: &DragCoefficients,
-    x_b_est: &Vec3,
-    z_b_est: &Vec3,
-) -> ReferenceInputs {
+pub fn reference_inputs(flat: &FlatOutput, drag: &DragCoefficients, x_b_est: &Vec3, z_b_est: &Vec3) -> ReferenceInputs {
     let (dx, dy, dz) = (drag.dx, drag.dy, drag.dz);
     let (v, a, j, s) = (flat.v, flat.a, flat.j, flat.s);
     let (sin_psi, cos_psi) = flat.psi.sin_cos();
@@ -58,9 +53,7 @@ pub fn reference_inputs(
         .or_else(|| try_normalize(&(x_b_est - x_b_est.dot(&y_c) * y_c), EPS))
         .unwrap_or(x_c);
     // TR (35), or TR (110) when beta x x_B vanishes.
-    let y_b = try_normalize(&beta.cross(&x_b), EPS)
-        .or_else(|| try_normalize(&z_b_est.cross(&x_b), EPS))
-        .unwrap_or(y_c);
+    let y_b = try_normalize(&beta.cross(&x_b), EPS).or_else(|| try_normalize(&z_b_est.cross(&x_b), EPS)).unwrap_or(y_c);
     let z_b = x_b.cross(&y_b); // TR (36)
 
     let c = z_b.dot(&(thrust_dir + dz * v)); // TR (41)
@@ -134,13 +127,5 @@ pub fn reference_inputs(
         (b1 * e3 - b3 * e1) / den,
     );
 
-    ReferenceInputs {
-        world_from_body,
-        q_world_from_body,
-        c,
-        c_cmd,
-        c_dot,
-        w_body: w,
-        w_dot_body: w_dot,
-    }
+    ReferenceInputs { world_from_body, q_world_from_body, c, c_cmd, c_dot, w_body: w, w_dot_body: w_dot }
 }

@@ -52,14 +52,6 @@ impl Default for Gains {
 impl Gains {
     /// Feed-forward only: every feedback gain zero. For checking the flatness terms alone.
     pub fn feed_forward_only() -> Self {
-        Self {
-            kp_xy: 0.0,
-            kd_xy: 0.0,
-            kp_z: 0.0,
-            kd_z: 0.0,
-            k_rp: 0.0,
-            k_yaw: 0.0,
-            ..Self::default()
-        }
+        Self { kp_xy: 0.0, kd_xy: 0.0, kp_z: 0.0, kd_z: 0.0, k_rp: 0.0, k_yaw: 0.0, ..Self::default() }
     }
 }

@@ -103,8 +103,7 @@ impl Controller {
         let a_fb = position::feedback_acceleration(gains, &(flat.p - est.p), &(flat.v - est.v));
         let a_des = position::desired_acceleration(&a_fb, &flat.a, &r_ref, &drag.matrix(), &flat.v);
         let q_des = position::desired_attitude(&a_des, flat.psi, &x_b_est, &z_b_est);
-        let c_cmd =
-            position::collective_command(&a_des, &r_est, &est.v, drag.kh, gains.min_collective);
+        let c_cmd = position::collective_command(&a_des, &r_est, &est.v, drag.kh, gains.min_collective);
 
         // Reference rates live in the reference body frame; rotate them into the estimated one
         // (notes §3): w_des = R^T R_ref w_ref + w_fb, P (37);
@@ -114,15 +113,6 @@ impl Controller {
         let w_fb = attitude::feedback_rates(gains, &est.q, &q_des);
         let w_dot_des = est_from_ref * reference.w_dot_body - skew(&est.w) * w_ref;
 
-        ControlOutput {
-            command: RateCommand {
-                c_cmd,
-                w_des: w_ref + w_fb,
-                w_dot_des,
-            },
-            reference,
-            q_des,
-            a_des,
-        }
+        ControlOutput { command: RateCommand { c_cmd, w_des: w_ref + w_fb, w_dot_des }, reference, q_des, a_des }
     }
 }

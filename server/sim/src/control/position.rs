@@ -7,23 +7,14 @@ use crate::frames::{GRAVITY, Mat3, Quat, Vec3, quat_from_axes, try_normalize, z_
 pub(crate) fn feedback_acceleration(gains: &Gains, pos_err: &Vec3, vel_err: &Vec3) -> Vec3 {
     let clamp = |x: f64, m: f64| x.clamp(-m, m);
     Vec3::new(
-        gains.kp_xy * clamp(pos_err.x, gains.max_pos_err_xy)
-            + gains.kd_xy * clamp(vel_err.x, gains.max_vel_err_xy),
-        gains.kp_xy * clamp(pos_err.y, gains.max_pos_err_xy)
-            + gains.kd_xy * clamp(vel_err.y, gains.max_vel_err_xy),
-        gains.kp_z * clamp(pos_err.z, gains.max_pos_err_z)
-            + gains.kd_z * clamp(vel_err.z, gains.max_vel_err_z),
+        gains.kp_xy * clamp(pos_err.x, gains.max_pos_err_xy) + gains.kd_xy * clamp(vel_err.x, gains.max_vel_err_xy),
+        gains.kp_xy * clamp(pos_err.y, gains.max_pos_err_xy) + gains.kd_xy * clamp(vel_err.y, gains.max_vel_err_xy),
+        gains.kp_z * clamp(pos_err.z, gains.max_pos_err_z) + gains.kd_z * clamp(vel_err.z, gains.max_vel_err_z),
     )
 }
 
 /// a_des = a_fb + a_ref - a_rd + g z_W, with a_rd = -R_ref D R_ref^T v_ref, P (31).
-pub(crate) fn desired_acceleration(
-    a_fb: &Vec3,
-    a_ref: &Vec3,
-    r_ref: &Mat3,
-    d: &Mat3,
-    v_ref: &Vec3,
-) -> Vec3 {
+pub(crate) fn desired_acceleration(a_fb: &Vec3, a_ref: &Vec3, r_ref: &Mat3, d: &Mat3, v_ref: &Vec3) -> Vec3 {
     let a_rd = -(r_ref * (d * (r_ref.transpose() * v_ref)));
     a_fb + a_ref - a_rd + GRAVITY * z_world()
 }
@@ -43,13 +34,7 @@ pub(crate) fn desired_attitude(a_des: &Vec3, psi: f64, x_b_est: &Vec3, z_b_est: 
 }
 
 /// c_cmd = max(a_des . z_B, c_min) - k_h (v^T (x_B + y_B))^2 on the *estimated* axes, P (36).
-pub(crate) fn collective_command(
-    a_des: &Vec3,
-    r_est: &Mat3,
-    v_est: &Vec3,
-    kh: f64,
-    c_min: f64,
-) -> f64 {
+pub(crate) fn collective_command(a_des: &Vec3, r_est: &Mat3, v_est: &Vec3, kh: f64, c_min: f64) -> f64 {
     let x_b = r_est.column(0);
     let y_b = r_est.column(1);
     let z_b = r_est.column(2);

@@ -13,11 +13,7 @@ pub(crate) struct Latency {
 
 impl Latency {
     pub fn new(delay: f64) -> Self {
-        Self {
-            delay,
-            pending: VecDeque::with_capacity(8),
-            active: RateCommand::default(),
-        }
+        Self { delay, pending: VecDeque::with_capacity(8), active: RateCommand::default() }
     }
 
     /// Forgets pending commands and makes `cmd` active at once.

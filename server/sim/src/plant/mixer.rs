@@ -10,8 +10,8 @@ use crate::vehicle::VehicleParams;
 
 /// Sign of each rotor's yaw reaction torque per unit thrust.
 pub(crate) const SPIN: [f64; 4] = [1.0, -1.0, 1.0, -1.0];
-const SIGN_X: [f64; 4] = [1.0, -1.0, -1.0, 1.0];
-const SIGN_Y: [f64; 4] = [1.0, 1.0, -1.0, -1.0];
+pub(crate) const SIGN_X: [f64; 4] = [1.0, -1.0, -1.0, 1.0];
+pub(crate) const SIGN_Y: [f64; 4] = [1.0, 1.0, -1.0, -1.0];
 
 /// Maps collective thrust and body torque to rotor thrusts and back.
 #[derive(Debug, Clone)]
@@ -76,18 +76,14 @@ impl Mixer {
         // 3. Yaw: the largest torque of the requested sign that keeps every rotor in range.
         let mut tau_z_lo = f64::NEG_INFINITY;
         let mut tau_z_hi = f64::INFINITY;
-        for i in 0..4 {
-            let f = base + rp[i];
+        for (i, d) in rp.iter().enumerate() {
+            let f = base + d;
             let k = yaw(i);
             let (a, b) = ((self.f_min - f) / k, (self.f_max - f) / k);
             tau_z_lo = tau_z_lo.max(a.min(b));
             tau_z_hi = tau_z_hi.min(a.max(b));
         }
-        let tau_z = if tau_z_lo <= tau_z_hi {
-            tau.z.clamp(tau_z_lo, tau_z_hi)
-        } else {
-            0.0
-        };
+        let tau_z = if tau_z_lo <= tau_z_hi { tau.z.clamp(tau_z_lo, tau_z_hi) } else { 0.0 };
 
         let mut f = [0.0; 4];
         for i in 0..4 {
@@ -98,10 +94,7 @@ impl Mixer {
 }
 
 fn min_max(x: &[f64; 4]) -> (f64, f64) {
-    x.iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-            (lo.min(v), hi.max(v))
-        })
+    x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)))
 }
 
 #[cfg(test)]

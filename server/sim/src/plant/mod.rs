@@ -21,7 +21,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::control::{Estimate, RateCommand};
-use crate::frames::{GRAVITY, Mat3, Vec3};
+use crate::frames::{GRAVITY, Vec3};
 use latency::Latency;
 use rate_loop::RateLoop;
 use rigid_body::Inputs;
@@ -40,8 +40,8 @@ pub struct Plant {
     wind: Wind,
     rng_wind: ChaCha8Rng,
     rng_noise: ChaCha8Rng,
-    inertia: Mat3,
-    inertia_inv: Mat3,
+    /// Principal moments of inertia: J is diagonal in the body frame.
+    inertia: Vec3,
     drag: Vec3,
     torque_a: Vec3,
     torque_b: Vec3,
@@ -54,8 +54,7 @@ pub struct Plant {
 impl Plant {
     /// A plant at rest at the origin. Call `reset` to place it.
     pub fn new(params: PlantParams) -> Self {
-        let inertia = params.vehicle.inertia_matrix();
-        let inertia_inv = inertia.try_inverse().unwrap_or_else(Mat3::zeros);
+        let inertia = Vec3::from(params.vehicle.inertia);
         let hover = params.vehicle.mass * GRAVITY / 4.0;
         Self {
             state: State::at_rest(Vec3::zeros(), hover),
@@ -67,7 +66,6 @@ impl Plant {
             rng_wind: ChaCha8Rng::seed_from_u64(0),
             rng_noise: ChaCha8Rng::seed_from_u64(1),
             inertia,
-            inertia_inv,
             drag: Vec3::from(params.drag),
             torque_a: Vec3::from(params.torque_drag_a),
             torque_b: Vec3::from(params.torque_drag_b),
@@ -123,9 +121,7 @@ impl Plant {
         let v_h = v_air.dot(&(r.column(0) + r.column(1)));
         let produced = match self.params.actuation {
             Actuation::Ideal => self.active_cmd.c_cmd,
-            Actuation::Rotors => {
-                self.state.rotor_thrust.iter().sum::<f64>() / self.params.vehicle.mass
-            }
+            Actuation::Rotors => self.state.rotor_thrust.iter().sum::<f64>() / self.params.vehicle.mass,
         };
         produced + self.params.kh * v_h * v_h
     }
@@ -138,7 +134,7 @@ impl Plant {
     /// The state that flies `cmd` in steady conditions: rotor thrusts mixed from the commanded
     /// thrust and the torque `J w' + w x J w` (A, B and tau_g neglected).
     pub fn trimmed_rotors(&self, w: &Vec3, cmd: &RateCommand) -> [f64; 4] {
-        let tau = self.inertia * cmd.w_dot_des + w.cross(&(self.inertia * w));
+        let tau = self.inertia.component_mul(&cmd.w_dot_des) + w.cross(&self.inertia.component_mul(w));
         self.mixer.mix(self.params.vehicle.mass * cmd.c_cmd, &tau)
     }
 
@@ -163,20 +159,11 @@ impl Plant {
         self.active_cmd = cmd;
         let vehicle = &self.params.vehicle;
         let actuation = match self.params.actuation {
-            Actuation::Ideal => rigid_body::Actuation::Ideal {
-                cmd,
-                kp: Vec3::from(self.params.rate_loop.kp),
-            },
+            Actuation::Ideal => rigid_body::Actuation::Ideal { cmd, kp: Vec3::from(self.params.rate_loop.kp) },
             Actuation::Rotors => {
-                let tau = self
-                    .rate_loop
-                    .torque(&cmd, &self.state.w, &self.inertia, dt);
+                let tau = self.rate_loop.torque(&cmd, &self.state.w, &self.inertia, dt);
                 self.rotor_cmd = self.mixer.mix(vehicle.mass * cmd.c_cmd, &tau);
-                let motor_tau = if self.params.motor_lag {
-                    vehicle.motor_time_constant
-                } else {
-                    0.0
-                };
+                let motor_tau = if self.params.motor_lag { vehicle.motor_time_constant } else { 0.0 };
                 if motor_tau <= 0.0 {
                     self.state.rotor_thrust = self.rotor_cmd;
                 }
@@ -185,17 +172,13 @@ impl Plant {
                     motor_tau,
                     arm: (vehicle.arm_x, vehicle.arm_y),
                     kappa: vehicle.yaw_moment_ratio,
-                    f_hover: vehicle.mass * GRAVITY / 4.0,
-                    gyro: self
-                        .params
-                        .gyroscopic
-                        .then_some((vehicle.thrust_coefficient, vehicle.rotor_inertia)),
+                    sqrt_f_hover: (vehicle.mass * GRAVITY / 4.0).sqrt(),
+                    gyro: self.params.gyroscopic.then_some((vehicle.thrust_coefficient, vehicle.rotor_inertia)),
                 }
             }
         };
         let inputs = Inputs {
             inertia: &self.inertia,
-            inertia_inv: &self.inertia_inv,
             drag: &self.drag,
             kh: self.params.kh,
             drag_model: self.params.drag_model,
@@ -210,12 +193,9 @@ impl Plant {
         let k2 = rigid_body::derivative(&x0.add_scaled(&k1, 0.5 * dt), &inputs);
         let k3 = rigid_body::derivative(&x0.add_scaled(&k2, 0.5 * dt), &inputs);
         let k4 = rigid_body::derivative(&x0.add_scaled(&k3, dt), &inputs);
-        let x1 = x0
-            .add_scaled(&k1, dt / 6.0)
-            .add_scaled(&k2, dt / 3.0)
-            .add_scaled(&k3, dt / 3.0)
-            .add_scaled(&k4, dt / 6.0);
-        self.state = x1.to_state();
+        let x1 =
+            x0.add_scaled(&k1, dt / 6.0).add_scaled(&k2, dt / 3.0).add_scaled(&k3, dt / 3.0).add_scaled(&k4, dt / 6.0);
+        self.state = x1.into_state();
         self.wind.advance(dt, &mut self.rng_wind);
         self.t += dt;
     }

@@ -7,12 +7,7 @@ use crate::frames::Quat;
 use crate::plant::{NoiseParams, State, wind::normal3};
 
 pub(crate) fn estimate(state: &State, noise: &NoiseParams, rng: &mut ChaCha8Rng) -> Estimate {
-    let mut est = Estimate {
-        p: state.p,
-        v: state.v,
-        q: state.q,
-        w: state.w,
-    };
+    let mut est = Estimate { p: state.p, v: state.v, q: state.q, w: state.w };
     if *noise == NoiseParams::default() {
         return est;
     }

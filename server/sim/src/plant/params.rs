@@ -45,11 +45,7 @@ pub struct RateLoopParams {
 
 impl Default for RateLoopParams {
     fn default() -> Self {
-        Self {
-            rate_hz: 1000.0,
-            kp: [30.0, 30.0, 10.0],
-            kd: [0.3, 0.3, 0.0],
-        }
+        Self { rate_hz: 1000.0, kp: [30.0, 30.0, 10.0], kd: [0.3, 0.3, 0.0] }
     }
 }
 

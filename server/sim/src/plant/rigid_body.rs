@@ -3,16 +3,16 @@
 use nalgebra::{Quaternion, Vector4};
 
 use crate::control::RateCommand;
-use crate::frames::{GRAVITY, Mat3, Vec3, z_world};
+use crate::frames::{GRAVITY, Vec3, z_world};
 use crate::plant::DragModel;
-use crate::plant::mixer::SPIN;
+use crate::plant::mixer::{SIGN_X, SIGN_Y, SPIN};
 use crate::plant::rate_loop::ideal_torque;
 use crate::plant::state::{Derivative, RawState};
 
 /// What drives the body during one physics step besides its state.
 pub(crate) struct Inputs<'a> {
-    pub inertia: &'a Mat3,
-    pub inertia_inv: &'a Mat3,
+    /// Principal moments of inertia (J is diagonal in the body frame).
+    pub inertia: &'a Vec3,
     pub drag: &'a Vec3,
     pub kh: f64,
     pub drag_model: DragModel,
@@ -36,7 +36,7 @@ pub(crate) enum Actuation {
         motor_tau: f64,
         arm: (f64, f64),
         kappa: f64,
-        f_hover: f64,
+        sqrt_f_hover: f64,
         gyro: Option<(f64, f64)>,
     },
 }
@@ -53,51 +53,38 @@ pub(crate) fn derivative(x: &RawState, u: &Inputs<'_>) -> Derivative {
     let v_h = v_air.dot(&(x_b + y_b));
 
     let (c, torque, drag_scale, f_dot, tau_g) = match &u.actuation {
-        Actuation::Ideal { cmd, kp } => (
-            cmd.c_cmd,
-            ideal_torque(cmd, kp, &x.w, u.inertia),
-            1.0,
-            [0.0; 4],
-            Vec3::zeros(),
-        ),
-        Actuation::Rotors {
-            f_cmd,
-            motor_tau,
-            arm: (lx, ly),
-            kappa,
-            f_hover,
-            gyro,
-        } => {
+        Actuation::Ideal { cmd, kp } => {
+            (cmd.c_cmd, ideal_torque(cmd, kp, &x.w, u.inertia), 1.0, [0.0; 4], Vec3::zeros())
+        }
+        Actuation::Rotors { f_cmd, motor_tau, arm: (lx, ly), kappa, sqrt_f_hover, gyro } => {
             let f = &x.rotor_thrust;
             let mut total = 0.0;
             let mut tau = Vec3::zeros();
-            let mut speed_sum = 0.0;
-            let mut momentum = 0.0;
+            let mut sqrt_sum = 0.0;
+            let mut signed_sqrt_sum = 0.0;
             let mut f_dot = [0.0; 4];
-            const SX: [f64; 4] = [1.0, -1.0, -1.0, 1.0];
-            const SY: [f64; 4] = [1.0, 1.0, -1.0, -1.0];
             for i in 0..4 {
                 let fi = f[i].max(0.0);
                 total += fi;
-                tau.x += SY[i] * ly * fi;
-                tau.y -= SX[i] * lx * fi;
+                tau.x += SIGN_Y[i] * ly * fi;
+                tau.y -= SIGN_X[i] * lx * fi;
                 tau.z += SPIN[i] * kappa * fi;
-                let rel_speed = (fi / f_hover).sqrt(); // Omega_i / Omega_hover
-                speed_sum += rel_speed;
-                if let Some((k_f, _)) = gyro {
-                    momentum -= SPIN[i] * (fi / k_f).sqrt();
-                }
+                // Rotor speed Omega_i = sqrt(f_i / k_f): one square root serves drag and gyro.
+                let sqrt_f = fi.sqrt();
+                sqrt_sum += sqrt_f;
+                signed_sqrt_sum -= SPIN[i] * sqrt_f;
                 if *motor_tau > 0.0 {
                     f_dot[i] = (f_cmd[i] - f[i]) / motor_tau;
                 }
             }
-            // tau_g = w x (sum of rotor angular momenta along z_B), P (4).
-            let tau_g = gyro.map_or(Vec3::zeros(), |(_, j_r)| {
-                x.w.cross(&Vec3::new(0.0, 0.0, j_r * momentum))
+            // tau_g = w x (sum of rotor angular momenta J_r Omega_i along z_B), P (4).
+            let tau_g = gyro.map_or(Vec3::zeros(), |(k_f, j_r)| {
+                x.w.cross(&Vec3::new(0.0, 0.0, j_r * signed_sqrt_sum / k_f.sqrt()))
             });
             let scale = match u.drag_model {
                 DragModel::Constant => 1.0,
-                DragModel::RotorSpeed => speed_sum / 4.0,
+                // Mean of Omega_i / Omega_hover over the rotors.
+                DragModel::RotorSpeed => sqrt_sum / (4.0 * sqrt_f_hover),
             };
             (total / u.mass, tau, scale, f_dot, tau_g)
         }
@@ -111,17 +98,11 @@ pub(crate) fn derivative(x: &RawState, u: &Inputs<'_>) -> Derivative {
     let q = Quaternion::from(x.q);
     let q_dot = (q * Quaternion::from_parts(0.0, x.w)).coords * 0.5;
     // P (4).
-    let w_dot = u.inertia_inv
-        * (torque
-            - x.w.cross(&(u.inertia * x.w))
-            - tau_g
-            - u.a.component_mul(&v_air_body)
-            - u.b.component_mul(&x.w));
-    Derivative {
-        p: x.v,
-        v: v_dot,
-        q: Vector4::from(q_dot),
-        w: w_dot,
-        rotor_thrust: f_dot,
-    }
+    let w_dot = (torque
+        - x.w.cross(&u.inertia.component_mul(&x.w))
+        - tau_g
+        - u.a.component_mul(&v_air_body)
+        - u.b.component_mul(&x.w))
+    .component_div(u.inertia);
+    Derivative { p: x.v, v: v_dot, q: Vector4::from(q_dot), w: w_dot, rotor_thrust: f_dot }
 }

@@ -22,13 +22,7 @@ pub struct State {
 impl State {
     /// At rest at `p`, level, with the rotors holding `hover_thrust` each.
     pub fn at_rest(p: Vec3, hover_thrust: f64) -> Self {
-        Self {
-            p,
-            v: Vec3::zeros(),
-            q: Quat::identity(),
-            w: Vec3::zeros(),
-            rotor_thrust: [hover_thrust; 4],
-        }
+        Self { p, v: Vec3::zeros(), q: Quat::identity(), w: Vec3::zeros(), rotor_thrust: [hover_thrust; 4] }
     }
 }
 
@@ -54,16 +48,10 @@ pub(crate) struct RawState {
 
 impl RawState {
     pub fn from_state(s: &State) -> Self {
-        Self {
-            p: s.p,
-            v: s.v,
-            q: s.q.quaternion().coords,
-            w: s.w,
-            rotor_thrust: s.rotor_thrust,
-        }
+        Self { p: s.p, v: s.v, q: s.q.quaternion().coords, w: s.w, rotor_thrust: s.rotor_thrust }
     }
 
-    pub fn to_state(&self) -> State {
+    pub fn into_state(self) -> State {
         State {
             p: self.p,
             v: self.v,
@@ -80,20 +68,12 @@ impl RawState {
         for (fi, di) in f.iter_mut().zip(d.rotor_thrust) {
             *fi += h * di;
         }
-        Self {
-            p: self.p + h * d.p,
-            v: self.v + h * d.v,
-            q: self.q + h * d.q,
-            w: self.w + h * d.w,
-            rotor_thrust: f,
-        }
+        Self { p: self.p + h * d.p, v: self.v + h * d.v, q: self.q + h * d.q, w: self.w + h * d.w, rotor_thrust: f }
     }
 
     /// The attitude at this stage as a rotation matrix (normalising the raw quaternion).
     #[inline]
     pub fn rotation(&self) -> crate::frames::Mat3 {
-        Quat::new_normalize(Quaternion::from(self.q))
-            .to_rotation_matrix()
-            .into_inner()
+        Quat::new_normalize(Quaternion::from(self.q)).to_rotation_matrix().into_inner()
     }
 }

@@ -31,11 +31,7 @@ impl Wind {
 
     /// Draws the gust from its stationary distribution.
     pub fn reset(&mut self, rng: &mut ChaCha8Rng) {
-        self.gust = if self.has_gusts() {
-            self.std.component_mul(&normal3(rng))
-        } else {
-            Vec3::zeros()
-        };
+        self.gust = if self.has_gusts() { self.std.component_mul(&normal3(rng)) } else { Vec3::zeros() };
     }
 
     /// Advances the gusts by `dt` with the exact discretisation of the OU process.
@@ -55,9 +51,5 @@ impl Wind {
 }
 
 pub(crate) fn normal3(rng: &mut ChaCha8Rng) -> Vec3 {
-    Vec3::new(
-        rng.sample(StandardNormal),
-        rng.sample(StandardNormal),
-        rng.sample(StandardNormal),
-    )
+    Vec3::new(rng.sample(StandardNormal), rng.sample(StandardNormal), rng.sample(StandardNormal))
 }

@@ -39,40 +39,18 @@ pub(crate) struct Invalid {
 }
 
 impl Invalid {
-    pub fn new(
-        key: impl Into<String>,
-        value: impl std::fmt::Display,
-        allowed: impl Into<String>,
-    ) -> Self {
-        Self {
-            key: key.into(),
-            value: value.to_string(),
-            allowed: allowed.into(),
-        }
+    pub fn new(key: impl Into<String>, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
+        Self { key: key.into(), value: value.to_string(), allowed: allowed.into() }
     }
 }
 
 /// Checks that `x` is finite and satisfies `ok`, else an `Invalid` naming `key`.
-pub(crate) fn check(
-    key: &str,
-    x: f64,
-    ok: impl Fn(f64) -> bool,
-    allowed: &str,
-) -> Result<(), Invalid> {
-    if x.is_finite() && ok(x) {
-        Ok(())
-    } else {
-        Err(Invalid::new(key, x, allowed))
-    }
+pub(crate) fn check(key: &str, x: f64, ok: impl Fn(f64) -> bool, allowed: &str) -> Result<(), Invalid> {
+    if x.is_finite() && ok(x) { Ok(()) } else { Err(Invalid::new(key, x, allowed)) }
 }
 
 /// `check` for each component of an array.
-pub(crate) fn check_all(
-    key: &str,
-    xs: &[f64],
-    ok: impl Fn(f64) -> bool,
-    allowed: &str,
-) -> Result<(), Invalid> {
+pub(crate) fn check_all(key: &str, xs: &[f64], ok: impl Fn(f64) -> bool, allowed: &str) -> Result<(), Invalid> {
     for (i, x) in xs.iter().enumerate() {
         check(&format!("{key}[{i}]"), *x, &ok, allowed)?;
     }

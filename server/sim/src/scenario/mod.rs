@@ -6,9 +6,7 @@ mod error;
 mod schema;
 
 pub use error::ScenarioError;
-pub use schema::{
-    ControllerSpec, ControllerVariant, PlantPreset, PlantSpec, RunSpec, ScenarioFile,
-};
+pub use schema::{ControllerSpec, ControllerVariant, PlantPreset, PlantSpec, RunSpec, ScenarioFile};
 
 use error::{Invalid, check, check_all};
 
@@ -84,13 +82,8 @@ impl Scenario {
 
     /// A flight of this scenario, reset with its seed.
     pub fn flight(&self) -> Flight {
-        let mut f = Flight::new(
-            self.plant.clone(),
-            self.controller,
-            self.reference.clone(),
-            self.control_hz,
-            self.crash,
-        );
+        let mut f =
+            Flight::new(self.plant.clone(), self.controller, self.reference.clone(), self.control_hz, self.crash);
         f.reset(self.seed);
         f
     }
@@ -108,12 +101,7 @@ impl Scenario {
 
 fn parse(text: &str, source_name: &str) -> Result<ScenarioFile, ScenarioError> {
     let parse_error = |key: String, e: &toml::de::Error| {
-        let line = e.span().map(|s| {
-            format!(
-                " (line {})",
-                1 + text[..s.start.min(text.len())].matches('\n').count()
-            )
-        });
+        let line = e.span().map(|s| format!(" (line {})", 1 + text[..s.start.min(text.len())].matches('\n').count()));
         ScenarioError::Parse {
             source_name: source_name.to_string(),
             key,
@@ -135,11 +123,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         "a rate in Hz, > 0 and <= plant.rate_loop.rate_hz",
     )?;
     if !c.drag.is_finite() {
-        return Err(Invalid::new(
-            "controller.drag",
-            format!("{:?}", c.drag),
-            "finite numbers",
-        ));
+        return Err(Invalid::new("controller.drag", format!("{:?}", c.drag), "finite numbers"));
     }
     let g = &c.gains;
     for (k, x) in [
@@ -155,48 +139,24 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         ("max_vel_err_z", g.max_vel_err_z),
         ("min_collective", g.min_collective),
     ] {
-        check(
-            &format!("controller.gains.{k}"),
-            x,
-            |x| x >= 0.0,
-            "a finite number >= 0",
-        )?;
+        check(&format!("controller.gains.{k}"), x, |x| x >= 0.0, "a finite number >= 0")?;
     }
     let drag = match c.variant {
         ControllerVariant::NoDrag => DragCoefficients::NONE,
         ControllerVariant::DragAware => c.drag,
     };
-    let controller = ControllerParams {
-        drag,
-        gains: c.gains,
-    };
+    let controller = ControllerParams { drag, gains: c.gains };
 
-    let reference = file
-        .trajectory
-        .build(&file.heading)
-        .map_err(|e| Invalid::new("trajectory", "(see message)", e.to_string()))?;
+    let reference =
+        file.trajectory.build(&file.heading).map_err(|e| Invalid::new("trajectory", "(see message)", e.to_string()))?;
 
     let (warmup, duration) = resolve_run(&file.run, reference.period())?;
     let cr = &file.crash;
-    check(
-        "crash.max_position_error",
-        cr.max_position_error,
-        |x| x > 0.0,
-        "a distance in m, > 0",
-    )?;
-    check(
-        "crash.ground_z",
-        cr.ground_z,
-        |_| true,
-        "a finite height in m",
-    )?;
+    check("crash.max_position_error", cr.max_position_error, |x| x > 0.0, "a distance in m, > 0")?;
+    check("crash.ground_z", cr.ground_z, |_| true, "a finite height in m")?;
     for i in 0..3 {
-        if !(cr.box_min[i] < cr.box_max[i]) {
-            return Err(Invalid::new(
-                format!("crash.box_min[{i}]"),
-                cr.box_min[i],
-                "finite and below crash.box_max",
-            ));
+        if cr.box_min[i].partial_cmp(&cr.box_max[i]) != Some(std::cmp::Ordering::Less) {
+            return Err(Invalid::new(format!("crash.box_min[{i}]"), cr.box_min[i], "finite and below crash.box_max"));
         }
     }
     Ok(Scenario {
@@ -219,7 +179,13 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
 
 fn resolve_run(run: &RunSpec, period: Option<f64>) -> Result<(f64, f64), Invalid> {
     let need_period = |key: &str| {
-        period.ok_or_else(|| Invalid::new(key, "loops", "only for periodic trajectories (constant-speed circle or lemniscate); use a time in s"))
+        period.ok_or_else(|| {
+            Invalid::new(
+                key,
+                "loops",
+                "only for periodic trajectories (constant-speed circle or lemniscate); use a time in s",
+            )
+        })
     };
     let duration = match (run.duration, run.loops) {
         (Some(d), None) => {
@@ -231,18 +197,10 @@ fn resolve_run(run: &RunSpec, period: Option<f64>) -> Result<(f64, f64), Invalid
             n * need_period("run.loops")?
         }
         (None, None) => {
-            return Err(Invalid::new(
-                "run",
-                "neither",
-                "give run.duration (s) or run.loops",
-            ));
+            return Err(Invalid::new("run", "neither", "give run.duration (s) or run.loops"));
         }
         (Some(_), Some(_)) => {
-            return Err(Invalid::new(
-                "run",
-                "both duration and loops",
-                "give only one of run.duration and run.loops",
-            ));
+            return Err(Invalid::new("run", "both duration and loops", "give only one of run.duration and run.loops"));
         }
     };
     let warmup = match (run.warmup, run.warmup_loops) {
@@ -252,12 +210,7 @@ fn resolve_run(run: &RunSpec, period: Option<f64>) -> Result<(f64, f64), Invalid
             w
         }
         (None, Some(n)) => {
-            check(
-                "run.warmup_loops",
-                n,
-                |x| x >= 0.0,
-                "a number of loops, >= 0",
-            )?;
+            check("run.warmup_loops", n, |x| x >= 0.0, "a number of loops, >= 0")?;
             n * need_period("run.warmup_loops")?
         }
         (Some(_), Some(_)) => {
@@ -321,12 +274,7 @@ fn resolve_plant(file: &ScenarioFile) -> Result<PlantParams, Invalid> {
 fn validate_plant(p: &PlantParams) -> Result<(), Invalid> {
     let v = &p.vehicle;
     check("vehicle.mass", v.mass, |x| x > 0.0, "a mass in kg, > 0")?;
-    check_all(
-        "vehicle.inertia",
-        &v.inertia,
-        |x| x > 0.0,
-        "moments of inertia in kg m^2, > 0",
-    )?;
+    check_all("vehicle.inertia", &v.inertia, |x| x > 0.0, "moments of inertia in kg m^2, > 0")?;
     check("vehicle.arm_x", v.arm_x, |x| x > 0.0, "a length in m, > 0")?;
     check("vehicle.arm_y", v.arm_y, |x| x > 0.0, "a length in m, > 0")?;
     check(
@@ -341,73 +289,23 @@ fn validate_plant(p: &PlantParams) -> Result<(), Invalid> {
         |x| x >= 0.0 && x < v.rotor_thrust_max(),
         "a thrust in N, >= 0 and below the rotor maximum",
     )?;
-    check(
-        "vehicle.yaw_moment_ratio",
-        v.yaw_moment_ratio,
-        |x| x > 0.0,
-        "a length in m, > 0",
-    )?;
-    check(
-        "vehicle.thrust_coefficient",
-        v.thrust_coefficient,
-        |x| x > 0.0,
-        "N/(rad/s)^2, > 0",
-    )?;
-    check(
-        "vehicle.rotor_inertia",
-        v.rotor_inertia,
-        |x| x >= 0.0,
-        "kg m^2, >= 0",
-    )?;
-    check(
-        "vehicle.motor_time_constant",
-        v.motor_time_constant,
-        |x| x >= 0.0,
-        "a time in s, >= 0",
-    )?;
-    check_all(
-        "plant.drag",
-        &p.drag,
-        |x| x >= 0.0,
-        "coefficients in 1/s, >= 0",
-    )?;
+    check("vehicle.yaw_moment_ratio", v.yaw_moment_ratio, |x| x > 0.0, "a length in m, > 0")?;
+    check("vehicle.thrust_coefficient", v.thrust_coefficient, |x| x > 0.0, "N/(rad/s)^2, > 0")?;
+    check("vehicle.rotor_inertia", v.rotor_inertia, |x| x >= 0.0, "kg m^2, >= 0")?;
+    check("vehicle.motor_time_constant", v.motor_time_constant, |x| x >= 0.0, "a time in s, >= 0")?;
+    check_all("plant.drag", &p.drag, |x| x >= 0.0, "coefficients in 1/s, >= 0")?;
     check("plant.kh", p.kh, |x| x >= 0.0, "1/m, >= 0")?;
-    check_all(
-        "plant.torque_drag_a",
-        &p.torque_drag_a,
-        |x| x >= 0.0,
-        ">= 0",
-    )?;
-    check_all(
-        "plant.torque_drag_b",
-        &p.torque_drag_b,
-        |x| x >= 0.0,
-        ">= 0",
-    )?;
+    check_all("plant.torque_drag_a", &p.torque_drag_a, |x| x >= 0.0, ">= 0")?;
+    check_all("plant.torque_drag_b", &p.torque_drag_b, |x| x >= 0.0, ">= 0")?;
     check(
         "plant.rate_loop.rate_hz",
         p.rate_loop.rate_hz,
         |x| (50.0..=20_000.0).contains(&x),
         "a rate in Hz between 50 and 20000 (1000 default, 4000 as on the paper's flight controller)",
     )?;
-    check_all(
-        "plant.rate_loop.kp",
-        &p.rate_loop.kp,
-        |x| x >= 0.0,
-        "gains in 1/s, >= 0",
-    )?;
-    check_all(
-        "plant.rate_loop.kd",
-        &p.rate_loop.kd,
-        |x| x >= 0.0,
-        "gains, >= 0",
-    )?;
-    check(
-        "plant.latency",
-        p.latency,
-        |x| (0.0..=1.0).contains(&x),
-        "a delay in s between 0 and 1",
-    )?;
+    check_all("plant.rate_loop.kp", &p.rate_loop.kp, |x| x >= 0.0, "gains in 1/s, >= 0")?;
+    check_all("plant.rate_loop.kd", &p.rate_loop.kd, |x| x >= 0.0, "gains, >= 0")?;
+    check("plant.latency", p.latency, |x| (0.0..=1.0).contains(&x), "a delay in s between 0 and 1")?;
     let n = &p.noise;
     check_all(
         "plant.noise",
@@ -415,24 +313,9 @@ fn validate_plant(p: &PlantParams) -> Result<(), Invalid> {
         |x| x >= 0.0,
         "standard deviations, >= 0 (position, velocity, attitude, rate)",
     )?;
-    check_all(
-        "plant.wind.mean",
-        &p.wind.mean,
-        |_| true,
-        "finite velocities in m/s",
-    )?;
-    check_all(
-        "plant.wind.gust_std",
-        &p.wind.gust_std,
-        |x| x >= 0.0,
-        "standard deviations in m/s, >= 0",
-    )?;
-    check(
-        "plant.wind.gust_time_constant",
-        p.wind.gust_time_constant,
-        |x| x >= 0.0,
-        "a time in s, >= 0",
-    )?;
+    check_all("plant.wind.mean", &p.wind.mean, |_| true, "finite velocities in m/s")?;
+    check_all("plant.wind.gust_std", &p.wind.gust_std, |x| x >= 0.0, "standard deviations in m/s, >= 0")?;
+    check("plant.wind.gust_time_constant", p.wind.gust_time_constant, |x| x >= 0.0, "a time in s, >= 0")?;
     if p.actuation == Actuation::Ideal && (p.motor_lag || p.gyroscopic) {
         return Err(Invalid::new(
             "plant.actuation",

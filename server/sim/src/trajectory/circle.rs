@@ -45,12 +45,7 @@ impl Circle {
     /// A circle of `radius` (m) about `center` in `plane`.
     pub(crate) fn new(center: Vec3, radius: f64, plane: Plane) -> Self {
         let (u, w) = plane.axes();
-        Self {
-            center,
-            radius,
-            u,
-            w,
-        }
+        Self { center, radius, u, w }
     }
 
     /// The point and its derivatives with respect to theta: each derivative turns the radial

@@ -42,15 +42,8 @@ impl Heading {
     #[inline]
     pub(crate) fn at(&self, t: f64, v: &Vec3, a: &Vec3, j: &Vec3) -> HeadingJet {
         match *self {
-            Heading::Constant { psi } => HeadingJet {
-                psi,
-                ..HeadingJet::default()
-            },
-            Heading::Rate { psi0, rate } => HeadingJet {
-                psi: psi0 + rate * t,
-                psi_dot: rate,
-                psi_ddot: 0.0,
-            },
+            Heading::Constant { psi } => HeadingJet { psi, ..HeadingJet::default() },
+            Heading::Rate { psi0, rate } => HeadingJet { psi: psi0 + rate * t, psi_dot: rate, psi_ddot: 0.0 },
             Heading::Velocity => along_velocity(v, a, j),
         }
     }
@@ -69,11 +62,7 @@ fn along_velocity(v: &Vec3, a: &Vec3, j: &Vec3) -> HeadingJet {
     let n = v.x * a.y - v.y * a.x;
     let n_dot = v.x * j.y - v.y * j.x;
     let d_dot = 2.0 * (v.x * a.x + v.y * a.y);
-    HeadingJet {
-        psi: v.y.atan2(v.x),
-        psi_dot: n / d,
-        psi_ddot: (n_dot * d - n * d_dot) / (d * d),
-    }
+    HeadingJet { psi: v.y.atan2(v.x), psi_dot: n / d, psi_ddot: (n_dot * d - n * d_dot) / (d * d) }
 }
 
 #[cfg(test)]
@@ -128,11 +117,7 @@ mod tests {
 
     #[test]
     fn rate_heading_is_linear_in_time() {
-        let jet = Heading::Rate {
-            psi0: 0.5,
-            rate: -0.2,
-        }
-        .at(10.0, &Vec3::zeros(), &Vec3::zeros(), &Vec3::zeros());
+        let jet = Heading::Rate { psi0: 0.5, rate: -0.2 }.at(10.0, &Vec3::zeros(), &Vec3::zeros(), &Vec3::zeros());
         assert!((jet.psi - -1.5).abs() < 1e-15);
         assert_eq!(jet.psi_dot, -0.2);
         assert_eq!(jet.psi_ddot, 0.0);

@@ -20,6 +20,6 @@ pub use flat_output::FlatOutput;
 pub use phase::Direction;
 pub use reference::Reference;
 pub use spec::{
-    CircleSpec, HeadingSpec, HoverSpec, LemniscateSpec, MAX_RANDOM_TERMS, PathSpec, RampSpec,
-    RandomSpec, TrajectoryError,
+    CircleSpec, HeadingSpec, HoverSpec, LemniscateSpec, MAX_RANDOM_TERMS, PathSpec, RampSpec, RandomSpec,
+    TrajectoryError,
 };

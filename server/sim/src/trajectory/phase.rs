@@ -84,30 +84,16 @@ impl PhaseLaw {
     #[inline]
     pub(crate) fn at(&self, t: f64) -> PhaseJet {
         match *self {
-            PhaseLaw::Constant { theta0, rate } => PhaseJet {
-                theta: theta0 + rate * t,
-                d1: rate,
-                ..PhaseJet::default()
-            },
-            PhaseLaw::Ramp {
-                theta0,
-                rate_max,
-                duration,
-            } => {
+            PhaseLaw::Constant { theta0, rate } => {
+                PhaseJet { theta: theta0 + rate * t, d1: rate, ..PhaseJet::default() }
+            }
+            PhaseLaw::Ramp { theta0, rate_max, duration } => {
                 if t <= 0.0 {
-                    PhaseJet {
-                        theta: theta0,
-                        ..PhaseJet::default()
-                    }
+                    PhaseJet { theta: theta0, ..PhaseJet::default() }
                 } else if t < duration {
                     // theta'' = k constant, so theta' = k t and theta = theta0 + k t^2 / 2.
                     let k = rate_max / duration;
-                    PhaseJet {
-                        theta: theta0 + 0.5 * k * t * t,
-                        d1: k * t,
-                        d2: k,
-                        ..PhaseJet::default()
-                    }
+                    PhaseJet { theta: theta0 + 0.5 * k * t * t, d1: k * t, d2: k, ..PhaseJet::default() }
                 } else {
                     // Continues the ramp's phase at t = duration with the final rate.
                     PhaseJet {
@@ -124,9 +110,7 @@ impl PhaseLaw {
     /// otherwise (a ramp never repeats exactly).
     pub(crate) fn period(&self) -> Option<f64> {
         match *self {
-            PhaseLaw::Constant { rate, .. } if rate != 0.0 => {
-                Some(std::f64::consts::TAU / rate.abs())
-            }
+            PhaseLaw::Constant { rate, .. } if rate != 0.0 => Some(std::f64::consts::TAU / rate.abs()),
             _ => None,
         }
     }
@@ -149,10 +133,7 @@ pub(crate) fn retime(f: &Jet, th: &PhaseJet) -> Jet {
         f1 * w1,
         f2 * w1_2 + f1 * w2,
         f3 * (w1_2 * w1) + f2 * (3.0 * w1 * w2) + f1 * w3,
-        f4 * (w1_2 * w1_2)
-            + f3 * (6.0 * w1_2 * w2)
-            + f2 * (3.0 * w2 * w2 + 4.0 * w1 * w3)
-            + f1 * w4,
+        f4 * (w1_2 * w1_2) + f3 * (6.0 * w1_2 * w2) + f2 * (3.0 * w2 * w2 + 4.0 * w1 * w3) + f1 * w4,
     ])
 }
 
@@ -173,21 +154,9 @@ mod tests {
             Vec3::new(24.0 * th, 0.0, 0.0),
             Vec3::new(24.0, 0.0, 0.0),
         ]);
-        let phase = PhaseJet {
-            theta: th,
-            d1: 2.0 * t,
-            d2: 2.0,
-            d3: 0.0,
-            d4: 0.0,
-        };
+        let phase = PhaseJet { theta: th, d1: 2.0 * t, d2: 2.0, d3: 0.0, d4: 0.0 };
         let g = retime(&f, &phase);
-        let expected = [
-            t.powi(8),
-            8.0 * t.powi(7),
-            56.0 * t.powi(6),
-            336.0 * t.powi(5),
-            1680.0 * t.powi(4),
-        ];
+        let expected = [t.powi(8), 8.0 * t.powi(7), 56.0 * t.powi(6), 336.0 * t.powi(5), 1680.0 * t.powi(4)];
         for (n, e) in expected.iter().enumerate() {
             assert!((g.0[n].x - e).abs() < 1e-12 * (1.0 + e.abs()), "order {n}");
         }
@@ -206,21 +175,9 @@ mod tests {
             Vec3::zeros(),
             Vec3::zeros(),
         ]);
-        let phase = PhaseJet {
-            theta: th,
-            d1: 4.0 * t.powi(3),
-            d2: 12.0 * t * t,
-            d3: 24.0 * t,
-            d4: 24.0,
-        };
+        let phase = PhaseJet { theta: th, d1: 4.0 * t.powi(3), d2: 12.0 * t * t, d3: 24.0 * t, d4: 24.0 };
         let g = retime(&f, &phase);
-        let expected = [
-            t.powi(8),
-            8.0 * t.powi(7),
-            56.0 * t.powi(6),
-            336.0 * t.powi(5),
-            1680.0 * t.powi(4),
-        ];
+        let expected = [t.powi(8), 8.0 * t.powi(7), 56.0 * t.powi(6), 336.0 * t.powi(5), 1680.0 * t.powi(4)];
         for (n, e) in expected.iter().enumerate() {
             assert!((g.0[n].x - e).abs() < 1e-10 * (1.0 + e.abs()), "order {n}");
         }
@@ -228,11 +185,7 @@ mod tests {
 
     #[test]
     fn ramp_rate_is_linear_then_constant_and_phase_is_continuous_at_the_end() {
-        let law = PhaseLaw::Ramp {
-            theta0: 0.3,
-            rate_max: 2.0,
-            duration: 10.0,
-        };
+        let law = PhaseLaw::Ramp { theta0: 0.3, rate_max: 2.0, duration: 10.0 };
         assert_eq!(law.at(-1.0).theta, 0.3);
         assert_eq!(law.at(-1.0).d1, 0.0);
         assert!((law.at(5.0).d1 - 1.0).abs() < 1e-15);
@@ -245,16 +198,10 @@ mod tests {
 
     #[test]
     fn constant_law_period_is_one_turn_and_none_at_zero_rate() {
-        let law = PhaseLaw::Constant {
-            theta0: 0.0,
-            rate: -2.0,
-        };
+        let law = PhaseLaw::Constant { theta0: 0.0, rate: -2.0 };
         let period = law.period().unwrap_or(f64::NAN);
         assert!((period - std::f64::consts::PI).abs() < 1e-15);
-        let still = PhaseLaw::Constant {
-            theta0: 0.0,
-            rate: 0.0,
-        };
+        let still = PhaseLaw::Constant { theta0: 0.0, rate: 0.0 };
         assert_eq!(still.period(), None);
     }
 }

@@ -69,21 +69,14 @@ impl RandomSines {
                 let period = rng.random_range(params.min_period..=params.max_period);
                 let weight = rng.random_range(MIN_WEIGHT..=1.0);
                 let phase = rng.random_range(0.0..TAU);
-                terms.push(SineTerm {
-                    amplitude: weight,
-                    omega: TAU / period,
-                    phase,
-                });
+                terms.push(SineTerm { amplitude: weight, omega: TAU / period, phase });
             }
             let total: f64 = terms.iter().map(|term| term.amplitude).sum();
             for term in terms.iter_mut() {
                 term.amplitude *= extent / total;
             }
         }
-        let mut sines = Self {
-            center: params.center,
-            axes,
-        };
+        let mut sines = Self { center: params.center, axes };
         let (v_bound, a_bound) = (sines.speed_bound(), sines.acceleration_bound());
         let mut scale: f64 = 1.0;
         if v_bound > params.v_max {
@@ -103,13 +96,7 @@ impl RandomSines {
     fn derivative_bound(&self, order: i32) -> f64 {
         self.axes
             .iter()
-            .map(|terms| {
-                terms
-                    .iter()
-                    .map(|term| term.amplitude.abs() * term.omega.powi(order))
-                    .sum::<f64>()
-                    .powi(2)
-            })
+            .map(|terms| terms.iter().map(|term| term.amplitude.abs() * term.omega.powi(order)).sum::<f64>().powi(2))
             .sum::<f64>()
             .sqrt()
     }
@@ -167,10 +154,7 @@ mod tests {
 
     #[test]
     fn random_same_seed_gives_identical_samples() {
-        let (a, b) = (
-            RandomSines::draw(&params(), 42),
-            RandomSines::draw(&params(), 42),
-        );
+        let (a, b) = (RandomSines::draw(&params(), 42), RandomSines::draw(&params(), 42));
         assert_eq!(a, b);
         for k in 0..100 {
             let t = 0.173 * f64::from(k);
@@ -180,10 +164,7 @@ mod tests {
 
     #[test]
     fn random_different_seeds_give_different_samples() {
-        let (a, b) = (
-            RandomSines::draw(&params(), 1),
-            RandomSines::draw(&params(), 2),
-        );
+        let (a, b) = (RandomSines::draw(&params(), 1), RandomSines::draw(&params(), 2));
         let differs = (0..100).any(|k| {
             let t = 0.173 * f64::from(k);
             (a.jet(t).0[0] - b.jet(t).0[0]).norm() > 1e-3
@@ -201,14 +182,8 @@ mod tests {
             for k in 0..=60_000 {
                 let t = 1e-3 * f64::from(k);
                 let jet = sines.jet(t);
-                assert!(
-                    jet.0[1].norm() <= p.v_max * (1.0 + 1e-12),
-                    "seed {seed} t {t}"
-                );
-                assert!(
-                    jet.0[2].norm() <= p.a_max * (1.0 + 1e-12),
-                    "seed {seed} t {t}"
-                );
+                assert!(jet.0[1].norm() <= p.v_max * (1.0 + 1e-12), "seed {seed} t {t}");
+                assert!(jet.0[2].norm() <= p.a_max * (1.0 + 1e-12), "seed {seed} t {t}");
                 for i in 0..3 {
                     let offset = (jet.0[0][i] - p.center[i]).abs();
                     assert!(offset <= p.extent[i] + 1e-12, "seed {seed} axis {i}");
@@ -219,11 +194,7 @@ mod tests {
 
     #[test]
     fn random_loose_bounds_leave_amplitudes_filling_the_box() {
-        let p = RandomParams {
-            v_max: 1e3,
-            a_max: 1e3,
-            ..params()
-        };
+        let p = RandomParams { v_max: 1e3, a_max: 1e3, ..params() };
         let sines = RandomSines::draw(&p, 7);
         for (terms, extent) in sines.axes.iter().zip(p.extent) {
             let total: f64 = terms.iter().map(|term| term.amplitude).sum();
@@ -249,10 +220,7 @@ mod tests {
 
     #[test]
     fn random_zero_extent_axis_stays_at_centre() {
-        let p = RandomParams {
-            extent: [1.0, 1.0, 0.0],
-            ..params()
-        };
+        let p = RandomParams { extent: [1.0, 1.0, 0.0], ..params() };
         let sines = RandomSines::draw(&p, 5);
         for k in 0..100 {
             let jet = sines.jet(0.3 * f64::from(k));

@@ -41,10 +41,7 @@ impl Reference {
 
     /// Hover at `position` (m) with the constant heading `psi` (rad).
     pub fn hover(position: Vec3, psi: f64) -> Self {
-        Self::new(
-            Motion::Hover(Hover::new(position)),
-            Heading::Constant { psi },
-        )
+        Self::new(Motion::Hover(Hover::new(position)), Heading::Constant { psi })
     }
 
     /// The flat outputs at time `t` (s): position up to snap and heading up to its second
@@ -64,16 +61,7 @@ impl Reference {
             Motion::Random(sines) => sines.jet(t),
         };
         let heading = self.heading.at(t, &v, &a, &j);
-        FlatOutput {
-            p,
-            v,
-            a,
-            j,
-            s,
-            psi: heading.psi,
-            psi_dot: heading.psi_dot,
-            psi_ddot: heading.psi_ddot,
-        }
+        FlatOutput { p, v, a, j, s, psi: heading.psi, psi_dot: heading.psi_dot, psi_ddot: heading.psi_ddot }
     }
 
     /// The duration of one loop (s) for a circle or lemniscate flown at constant speed; `None`
@@ -96,9 +84,7 @@ mod tests {
 
     use proptest::prelude::*;
 
-    use super::super::{
-        CircleSpec, Direction, HeadingSpec, LemniscateSpec, PathSpec, Plane, RampSpec, RandomSpec,
-    };
+    use super::super::{CircleSpec, Direction, HeadingSpec, LemniscateSpec, PathSpec, Plane, RampSpec, RandomSpec};
     use super::*;
 
     const H: f64 = 1e-4;
@@ -127,21 +113,10 @@ mod tests {
     }
 
     fn ramped(path: PathSpec) -> PathSpec {
-        let ramp = Some(RampSpec {
-            max_speed: 5.0,
-            duration: 30.0,
-        });
+        let ramp = Some(RampSpec { max_speed: 5.0, duration: 30.0 });
         match path {
-            PathSpec::Circle(spec) => PathSpec::Circle(CircleSpec {
-                speed: None,
-                ramp,
-                ..spec
-            }),
-            PathSpec::Lemniscate(spec) => PathSpec::Lemniscate(LemniscateSpec {
-                speed: None,
-                ramp,
-                ..spec
-            }),
+            PathSpec::Circle(spec) => PathSpec::Circle(CircleSpec { speed: None, ramp, ..spec }),
+            PathSpec::Lemniscate(spec) => PathSpec::Lemniscate(LemniscateSpec { speed: None, ramp, ..spec }),
             other => other,
         }
     }
@@ -156,18 +131,10 @@ mod tests {
     }
 
     /// As `assert_derivatives_match`, with relative tolerance `tol`.
-    fn assert_derivatives_match_within(
-        reference: &Reference,
-        times: impl Iterator<Item = f64>,
-        tol: f64,
-    ) {
+    fn assert_derivatives_match_within(reference: &Reference, times: impl Iterator<Item = f64>, tol: f64) {
         let mut checked = 0;
         for t in times {
-            let (now, plus, minus) = (
-                reference.sample(t),
-                reference.sample(t + H),
-                reference.sample(t - H),
-            );
+            let (now, plus, minus) = (reference.sample(t), reference.sample(t + H), reference.sample(t - H));
             let d = |f: fn(&FlatOutput) -> Vec3| (f(&plus) - f(&minus)) / (2.0 * H);
             assert!(close(&d(|o| o.p), &now.v, tol), "v at t = {t}");
             assert!(close(&d(|o| o.v), &now.a, tol), "a at t = {t}");
@@ -195,14 +162,7 @@ mod tests {
     }
 
     fn all_headings() -> [HeadingSpec; 3] {
-        [
-            HeadingSpec::Constant { psi: 0.3 },
-            HeadingSpec::Rate {
-                psi0: -1.0,
-                rate: 0.7,
-            },
-            HeadingSpec::Velocity {},
-        ]
+        [HeadingSpec::Constant { psi: 0.3 }, HeadingSpec::Rate { psi0: -1.0, rate: 0.7 }, HeadingSpec::Velocity {}]
     }
 
     #[test]
@@ -217,10 +177,7 @@ mod tests {
 
     #[test]
     fn lemniscate_derivatives_match_finite_differences() {
-        let spec = PathSpec::Lemniscate(LemniscateSpec {
-            center: [1.0, 2.0, 1.5],
-            ..LemniscateSpec::default()
-        });
+        let spec = PathSpec::Lemniscate(LemniscateSpec { center: [1.0, 2.0, 1.5], ..LemniscateSpec::default() });
         let reference = build(spec, HeadingSpec::default());
         assert_derivatives_match(&reference, times(-1.0, 6.0, 113));
     }
@@ -228,10 +185,7 @@ mod tests {
     #[test]
     fn circle_ramp_derivatives_match_finite_differences_during_and_after_the_ramp() {
         for direction in [Direction::Ccw, Direction::Cw] {
-            let reference = build(
-                ramped(circle(Plane::Horizontal, direction)),
-                HeadingSpec::default(),
-            );
+            let reference = build(ramped(circle(Plane::Horizontal, direction)), HeadingSpec::default());
             // Skip the kinks at t = 0 and t = T = 30 s, where the phase acceleration jumps.
             assert_derivatives_match(&reference, times(0.01, 29.99, 101));
             assert_derivatives_match(&reference, times(30.01, 40.0, 53));
@@ -240,10 +194,7 @@ mod tests {
 
     #[test]
     fn lemniscate_ramp_derivatives_match_finite_differences_during_and_after_the_ramp() {
-        let reference = build(
-            ramped(PathSpec::Lemniscate(LemniscateSpec::default())),
-            HeadingSpec::default(),
-        );
+        let reference = build(ramped(PathSpec::Lemniscate(LemniscateSpec::default())), HeadingSpec::default());
         assert_derivatives_match(&reference, times(0.01, 29.99, 101));
         assert_derivatives_match(&reference, times(30.01, 40.0, 53));
     }
@@ -251,17 +202,8 @@ mod tests {
     #[test]
     fn random_derivatives_match_finite_differences() {
         for seed in [0, 1, 99] {
-            let spec = PathSpec::Random(RandomSpec {
-                seed,
-                ..RandomSpec::default()
-            });
-            let reference = build(
-                spec,
-                HeadingSpec::Rate {
-                    psi0: 0.0,
-                    rate: 0.3,
-                },
-            );
+            let spec = PathSpec::Random(RandomSpec { seed, ..RandomSpec::default() });
+            let reference = build(spec, HeadingSpec::Rate { psi0: 0.0, rate: 0.3 });
             assert_derivatives_match(&reference, times(0.0, 60.0, 211));
         }
     }
@@ -298,10 +240,7 @@ mod tests {
 
     #[test]
     fn velocity_heading_matches_finite_differences_on_random_paths_away_from_low_speed() {
-        let reference = build(
-            PathSpec::Random(RandomSpec::default()),
-            HeadingSpec::Velocity {},
-        );
+        let reference = build(PathSpec::Random(RandomSpec::default()), HeadingSpec::Velocity {});
         // Near a zero of the horizontal velocity the heading's higher derivatives grow without
         // bound, and with them the differences' truncation error h^2 psi'''' / 6; away from
         // there they must agree (to a looser tolerance than on the smooth paths).
@@ -314,10 +253,7 @@ mod tests {
 
     #[test]
     fn velocity_heading_on_ccw_horizontal_circle_leads_position_by_a_quarter_turn() {
-        let reference = build(
-            circle(Plane::Horizontal, Direction::Ccw),
-            HeadingSpec::Velocity {},
-        );
+        let reference = build(circle(Plane::Horizontal, Direction::Ccw), HeadingSpec::Velocity {});
         let out = reference.sample(0.0);
         // Phase 0.4 rad, counter-clockwise: velocity heading is 0.4 + pi/2.
         assert!((out.psi - (0.4 + PI / 2.0)).abs() < 1e-12);
@@ -339,10 +275,7 @@ mod tests {
 
     #[test]
     fn paper_circle_has_speed_4_and_centripetal_acceleration_everywhere() {
-        let spec = PathSpec::Circle(CircleSpec {
-            center: [0.0, 0.0, 2.0],
-            ..CircleSpec::default()
-        });
+        let spec = PathSpec::Circle(CircleSpec { center: [0.0, 0.0, 2.0], ..CircleSpec::default() });
         let reference = build(spec, HeadingSpec::default());
         for t in times(0.0, 10.0, 1000) {
             let out = reference.sample(t);
@@ -356,12 +289,8 @@ mod tests {
 
     #[test]
     fn paper_lemniscate_has_max_speed_4_and_matches_the_paper_formula() {
-        let spec = PathSpec::Lemniscate(LemniscateSpec {
-            center: [0.0, 0.0, 0.0],
-            size: 2.0,
-            speed: Some(4.0),
-            ramp: None,
-        });
+        let spec =
+            PathSpec::Lemniscate(LemniscateSpec { center: [0.0, 0.0, 0.0], size: 2.0, speed: Some(4.0), ramp: None });
         let reference = build(spec, HeadingSpec::default());
         let mut max_speed = 0.0_f64;
         for k in 0..=200_000 {
@@ -382,10 +311,7 @@ mod tests {
 
     #[test]
     fn ramp_speed_is_half_at_mid_ramp_and_max_from_the_end_of_the_ramp() {
-        let reference = build(
-            ramped(circle(Plane::Horizontal, Direction::Cw)),
-            HeadingSpec::default(),
-        );
+        let reference = build(ramped(circle(Plane::Horizontal, Direction::Cw)), HeadingSpec::default());
         assert!(reference.sample(0.0).v.norm() < 1e-15);
         assert!((reference.sample(15.0).v.norm() - 2.5).abs() < 1e-12);
         for t in [30.0, 31.0, 100.0] {
@@ -396,18 +322,14 @@ mod tests {
 
     #[test]
     fn lemniscate_ramp_max_speed_is_half_at_mid_ramp_and_max_after() {
-        let reference = build(
-            ramped(PathSpec::Lemniscate(LemniscateSpec::default())),
-            HeadingSpec::default(),
-        );
-        // The path's largest speed at a given phase rate is at the crossing; sample the loop's
-        // worth of phase around t at the frozen rate by scaling |df/dphi| with the rate.
+        let reference = build(ramped(PathSpec::Lemniscate(LemniscateSpec::default())), HeadingSpec::default());
+        // The maximum speed at the current phase rate is a sqrt(2) |phi'|. Recover |phi'| as
+        // |v| / |df/dphi|, with phi from x = a cos(phi) (centre x = 0 by default).
         let curve = Lemniscate::new(Vec3::zeros(), 2.0);
         let rate = |t: f64| {
             let out = reference.sample(t);
             let phi = (out.p.x / 2.0).clamp(-1.0, 1.0).acos();
-            // |v| = |df/dphi| |phi'| with |df/dphi| at the current phi (either branch of acos
-            // gives the same norm).
+            // |df/dphi| depends on sin^2(phi) only, so either branch of acos will do.
             out.v.norm() / curve.jet(phi).0[1].norm()
         };
         let max_speed_per_rate = 2.0 * SQRT_2;
@@ -420,10 +342,7 @@ mod tests {
     fn random_reference_is_reproducible_and_has_no_period() {
         let spec = PathSpec::Random(RandomSpec::default());
         let heading = HeadingSpec::default();
-        let (a, b) = (
-            build(spec.clone(), heading.clone()),
-            build(spec.clone(), heading.clone()),
-        );
+        let (a, b) = (build(spec.clone(), heading.clone()), build(spec.clone(), heading.clone()));
         assert_eq!(a, b);
         assert_eq!(a.period(), None);
         let other = match spec.build_with_seed(&heading, 12345) {

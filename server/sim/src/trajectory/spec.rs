@@ -94,9 +94,7 @@ pub struct HoverSpec {
 
 impl Default for HoverSpec {
     fn default() -> Self {
-        Self {
-            position: default_center(),
-        }
+        Self { position: default_center() }
     }
 }
 
@@ -113,10 +111,7 @@ pub struct RampSpec {
 
 impl Default for RampSpec {
     fn default() -> Self {
-        Self {
-            max_speed: 5.0,
-            duration: 30.0,
-        }
+        Self { max_speed: 5.0, duration: 30.0 }
     }
 }
 
@@ -178,12 +173,7 @@ pub struct LemniscateSpec {
 
 impl Default for LemniscateSpec {
     fn default() -> Self {
-        Self {
-            center: default_center(),
-            size: 2.0,
-            speed: None,
-            ramp: None,
-        }
+        Self { center: default_center(), size: 2.0, speed: None, ramp: None }
     }
 }
 
@@ -264,13 +254,10 @@ impl HeadingSpec {
     /// Validates the heading.
     fn build(&self) -> Result<Heading, TrajectoryError> {
         Ok(match *self {
-            HeadingSpec::Constant { psi } => Heading::Constant {
-                psi: finite("heading.psi", psi)?,
-            },
-            HeadingSpec::Rate { psi0, rate } => Heading::Rate {
-                psi0: finite("heading.psi0", psi0)?,
-                rate: finite("heading.rate", rate)?,
-            },
+            HeadingSpec::Constant { psi } => Heading::Constant { psi: finite("heading.psi", psi)? },
+            HeadingSpec::Rate { psi0, rate } => {
+                Heading::Rate { psi0: finite("heading.psi0", psi0)?, rate: finite("heading.rate", rate)? }
+            }
             HeadingSpec::Velocity {} => Heading::Velocity,
         })
     }
@@ -288,16 +275,10 @@ impl PathSpec {
 
     /// As [`build`](Self::build), with `seed` in place of a random spec's `seed` (so an
     /// environment can draw a new trajectory per reset); other kinds ignore it.
-    pub fn build_with_seed(
-        &self,
-        heading: &HeadingSpec,
-        seed: u64,
-    ) -> Result<Reference, TrajectoryError> {
+    pub fn build_with_seed(&self, heading: &HeadingSpec, seed: u64) -> Result<Reference, TrajectoryError> {
         let heading = heading.build()?;
         let motion = match self {
-            PathSpec::Hover(spec) => {
-                Motion::Hover(Hover::new(point("trajectory.position", spec.position)?))
-            }
+            PathSpec::Hover(spec) => Motion::Hover(Hover::new(point("trajectory.position", spec.position)?)),
             PathSpec::Circle(spec) => {
                 let center = point("trajectory.center", spec.center)?;
                 let radius = positive("trajectory.radius", spec.radius)?;
@@ -313,12 +294,7 @@ impl PathSpec {
                 let curve = Lemniscate::new(center, size);
                 // `speed` is the maximum speed, a sqrt(2) |phi'| (P §VII-B: a = 2, speed 4
                 // gives phi' = sqrt(2)).
-                let law = phase_law(
-                    spec.speed,
-                    spec.ramp,
-                    0.0,
-                    1.0 / curve.max_speed_per_phase_rate(),
-                )?;
+                let law = phase_law(spec.speed, spec.ramp, 0.0, 1.0 / curve.max_speed_per_phase_rate())?;
                 Motion::Lemniscate(curve, law)
             }
             PathSpec::Random(spec) => Motion::Random(RandomSines::draw(&spec.validate()?, seed)),
@@ -330,11 +306,7 @@ impl PathSpec {
 impl RandomSpec {
     /// Checks every field and returns the draw's parameters.
     fn validate(&self) -> Result<RandomParams, TrajectoryError> {
-        const EXTENT_KEYS: [&str; 3] = [
-            "trajectory.extent[0]",
-            "trajectory.extent[1]",
-            "trajectory.extent[2]",
-        ];
+        const EXTENT_KEYS: [&str; 3] = ["trajectory.extent[0]", "trajectory.extent[1]", "trajectory.extent[2]"];
         let center = point("trajectory.center", self.center)?;
         for (key, extent) in EXTENT_KEYS.into_iter().zip(self.extent) {
             non_negative(key, extent)?;
@@ -386,19 +358,12 @@ fn phase_law(
         }),
         (speed, None) => {
             let speed = positive("trajectory.speed", speed.unwrap_or(DEFAULT_SPEED))?;
-            Ok(PhaseLaw::Constant {
-                theta0,
-                rate: speed * rate_per_speed,
-            })
+            Ok(PhaseLaw::Constant { theta0, rate: speed * rate_per_speed })
         }
         (None, Some(ramp)) => {
             let max_speed = positive("trajectory.ramp.max_speed", ramp.max_speed)?;
             let duration = positive("trajectory.ramp.duration", ramp.duration)?;
-            Ok(PhaseLaw::Ramp {
-                theta0,
-                rate_max: max_speed * rate_per_speed,
-                duration,
-            })
+            Ok(PhaseLaw::Ramp { theta0, rate_max: max_speed * rate_per_speed, duration })
         }
     }
 }
@@ -407,11 +372,7 @@ fn finite(key: &'static str, value: f64) -> Result<f64, TrajectoryError> {
     if value.is_finite() {
         Ok(value)
     } else {
-        Err(TrajectoryError::InvalidValue {
-            key,
-            value,
-            allowed: "must be finite".into(),
-        })
+        Err(TrajectoryError::InvalidValue { key, value, allowed: "must be finite".into() })
     }
 }
 
@@ -419,11 +380,7 @@ fn positive(key: &'static str, value: f64) -> Result<f64, TrajectoryError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(TrajectoryError::InvalidValue {
-            key,
-            value,
-            allowed: "must be finite and > 0".into(),
-        })
+        Err(TrajectoryError::InvalidValue { key, value, allowed: "must be finite and > 0".into() })
     }
 }
 
@@ -431,22 +388,14 @@ fn non_negative(key: &'static str, value: f64) -> Result<f64, TrajectoryError> {
     if value.is_finite() && value >= 0.0 {
         Ok(value)
     } else {
-        Err(TrajectoryError::InvalidValue {
-            key,
-            value,
-            allowed: "must be finite and >= 0".into(),
-        })
+        Err(TrajectoryError::InvalidValue { key, value, allowed: "must be finite and >= 0".into() })
     }
 }
 
 fn point(key: &'static str, xyz: [f64; 3]) -> Result<Vec3, TrajectoryError> {
     for value in xyz {
         if !value.is_finite() {
-            return Err(TrajectoryError::InvalidValue {
-                key,
-                value,
-                allowed: "every component must be finite".into(),
-            });
+            return Err(TrajectoryError::InvalidValue { key, value, allowed: "every component must be finite".into() });
         }
     }
     Ok(Vec3::from(xyz))
@@ -517,10 +466,7 @@ mod tests {
     #[test]
     fn spec_short_files_use_defaults() {
         let file = parse_ok("[trajectory]\nkind = \"lemniscate\"\n");
-        assert_eq!(
-            file.trajectory,
-            PathSpec::Lemniscate(LemniscateSpec::default())
-        );
+        assert_eq!(file.trajectory, PathSpec::Lemniscate(LemniscateSpec::default()));
         assert_eq!(file.heading, HeadingSpec::default());
         let reference = file.trajectory.build(&file.heading);
         let period = reference.ok().and_then(|r| r.period()).unwrap_or(f64::NAN);
@@ -530,16 +476,9 @@ mod tests {
         assert_eq!(file.trajectory, PathSpec::Random(RandomSpec::default()));
         assert_eq!(file.heading, HeadingSpec::Velocity {});
 
-        let file =
-            parse_ok("[trajectory]\nkind = \"hover\"\n[heading]\nkind = \"rate\"\nrate = 0.1\n");
+        let file = parse_ok("[trajectory]\nkind = \"hover\"\n[heading]\nkind = \"rate\"\nrate = 0.1\n");
         assert_eq!(file.trajectory, PathSpec::Hover(HoverSpec::default()));
-        assert_eq!(
-            file.heading,
-            HeadingSpec::Rate {
-                psi0: 0.0,
-                rate: 0.1
-            }
-        );
+        assert_eq!(file.heading, HeadingSpec::Rate { psi0: 0.0, rate: 0.1 });
     }
 
     #[test]
@@ -548,13 +487,7 @@ mod tests {
         let PathSpec::Circle(spec) = &file.trajectory else {
             panic!("expected a circle, got {:?}", file.trajectory);
         };
-        assert_eq!(
-            spec.ramp,
-            Some(RampSpec {
-                max_speed: 3.0,
-                duration: 30.0
-            })
-        );
+        assert_eq!(spec.ramp, Some(RampSpec { max_speed: 3.0, duration: 30.0 }));
         assert_eq!(spec.speed, None);
     }
 
@@ -570,18 +503,9 @@ mod tests {
     #[test]
     fn spec_unknown_heading_and_ramp_keys_fail_naming_the_key() {
         let cases = [
-            (
-                "[trajectory]\nkind = \"hover\"\n[heading]\nkind = \"constant\"\nyaw = 1.0\n",
-                "yaw",
-            ),
-            (
-                "[trajectory]\nkind = \"hover\"\n[heading]\nkind = \"velocity\"\npsi = 1.0\n",
-                "psi",
-            ),
-            (
-                "[trajectory]\nkind = \"circle\"\nramp = { max_speed = 3.0, time = 2.0 }\n",
-                "time",
-            ),
+            ("[trajectory]\nkind = \"hover\"\n[heading]\nkind = \"constant\"\nyaw = 1.0\n", "yaw"),
+            ("[trajectory]\nkind = \"hover\"\n[heading]\nkind = \"velocity\"\npsi = 1.0\n", "psi"),
+            ("[trajectory]\nkind = \"circle\"\nramp = { max_speed = 3.0, time = 2.0 }\n", "time"),
             ("[trajectory]\nkind = \"spiral\"\n", "spiral"),
         ];
         for (text, key) in cases {
@@ -597,14 +521,7 @@ mod tests {
     fn spec_negative_radius_fails_naming_trajectory_radius() {
         let file = parse_ok("[trajectory]\nkind = \"circle\"\nradius = -1.0\n");
         let err = build_err(&file);
-        assert!(matches!(
-            err,
-            TrajectoryError::InvalidValue {
-                key: "trajectory.radius",
-                value: -1.0,
-                ..
-            }
-        ));
+        assert!(matches!(err, TrajectoryError::InvalidValue { key: "trajectory.radius", value: -1.0, .. }));
         let message = err.to_string();
         assert!(message.contains("trajectory.radius"), "{message}");
         assert!(message.contains("-1"), "{message}");
@@ -614,9 +531,8 @@ mod tests {
     #[test]
     fn spec_speed_and_ramp_together_are_rejected() {
         for kind in ["circle", "lemniscate"] {
-            let file = parse_ok(&format!(
-                "[trajectory]\nkind = \"{kind}\"\nspeed = 4.0\nramp = {{ max_speed = 5.0 }}\n"
-            ));
+            let file =
+                parse_ok(&format!("[trajectory]\nkind = \"{kind}\"\nspeed = 4.0\nramp = {{ max_speed = 5.0 }}\n"));
             let message = build_err(&file).to_string();
             assert!(message.contains("trajectory.speed"), "{message}");
             assert!(message.contains("trajectory.ramp"), "{message}");
@@ -627,38 +543,17 @@ mod tests {
     fn spec_rejects_out_of_range_values_naming_the_key() {
         let cases = [
             ("kind = \"circle\"\nspeed = 0.0", "trajectory.speed"),
-            (
-                "kind = \"circle\"\ncenter = [0.0, nan, 1.0]",
-                "trajectory.center",
-            ),
+            ("kind = \"circle\"\ncenter = [0.0, nan, 1.0]", "trajectory.center"),
             ("kind = \"circle\"\nphase = inf", "trajectory.phase"),
-            (
-                "kind = \"circle\"\nramp = { duration = 0.0 }",
-                "trajectory.ramp.duration",
-            ),
-            (
-                "kind = \"circle\"\nramp = { max_speed = -2.0 }",
-                "trajectory.ramp.max_speed",
-            ),
+            ("kind = \"circle\"\nramp = { duration = 0.0 }", "trajectory.ramp.duration"),
+            ("kind = \"circle\"\nramp = { max_speed = -2.0 }", "trajectory.ramp.max_speed"),
             ("kind = \"lemniscate\"\nsize = 0.0", "trajectory.size"),
             ("kind = \"lemniscate\"\nspeed = nan", "trajectory.speed"),
-            (
-                "kind = \"hover\"\nposition = [inf, 0.0, 0.0]",
-                "trajectory.position",
-            ),
-            (
-                "kind = \"random\"\nmin_period = 5.0\nmax_period = 4.0",
-                "trajectory.min_period",
-            ),
-            (
-                "kind = \"random\"\nmin_period = 0.0",
-                "trajectory.min_period",
-            ),
+            ("kind = \"hover\"\nposition = [inf, 0.0, 0.0]", "trajectory.position"),
+            ("kind = \"random\"\nmin_period = 5.0\nmax_period = 4.0", "trajectory.min_period"),
+            ("kind = \"random\"\nmin_period = 0.0", "trajectory.min_period"),
             ("kind = \"random\"\nterms = 0", "trajectory.terms"),
-            (
-                "kind = \"random\"\nextent = [1.0, -1.0, 0.0]",
-                "trajectory.extent[1]",
-            ),
+            ("kind = \"random\"\nextent = [1.0, -1.0, 0.0]", "trajectory.extent[1]"),
             ("kind = \"random\"\nv_max = 0.0", "trajectory.v_max"),
             ("kind = \"random\"\na_max = -1.0", "trajectory.a_max"),
         ];
@@ -667,14 +562,8 @@ mod tests {
             let message = build_err(&file).to_string();
             assert!(message.contains(key), "{key}: {message}");
         }
-        let heading = HeadingSpec::Rate {
-            psi0: 0.0,
-            rate: f64::NAN,
-        };
-        let err = PathSpec::default()
-            .build(&heading)
-            .err()
-            .map(|e| e.to_string());
+        let heading = HeadingSpec::Rate { psi0: 0.0, rate: f64::NAN };
+        let err = PathSpec::default().build(&heading).err().map(|e| e.to_string());
         assert!(err.is_some_and(|m| m.contains("heading.rate")));
     }
 
@@ -682,27 +571,15 @@ mod tests {
     fn spec_serialises_and_parses_back_to_the_same_value() {
         let originals = [
             File {
-                trajectory: PathSpec::Circle(CircleSpec {
-                    ramp: Some(RampSpec::default()),
-                    ..CircleSpec::default()
-                }),
+                trajectory: PathSpec::Circle(CircleSpec { ramp: Some(RampSpec::default()), ..CircleSpec::default() }),
                 heading: HeadingSpec::Velocity {},
             },
             File {
-                trajectory: PathSpec::Random(RandomSpec {
-                    seed: 17,
-                    ..RandomSpec::default()
-                }),
-                heading: HeadingSpec::Rate {
-                    psi0: 1.0,
-                    rate: -0.5,
-                },
+                trajectory: PathSpec::Random(RandomSpec { seed: 17, ..RandomSpec::default() }),
+                heading: HeadingSpec::Rate { psi0: 1.0, rate: -0.5 },
             },
             File {
-                trajectory: PathSpec::Lemniscate(LemniscateSpec {
-                    speed: Some(3.0),
-                    ..LemniscateSpec::default()
-                }),
+                trajectory: PathSpec::Lemniscate(LemniscateSpec { speed: Some(3.0), ..LemniscateSpec::default() }),
                 heading: HeadingSpec::default(),
             },
         ];
@@ -717,10 +594,7 @@ mod tests {
 
     #[test]
     fn spec_build_with_seed_overrides_the_spec_seed() {
-        let spec = PathSpec::Random(RandomSpec {
-            seed: 5,
-            ..RandomSpec::default()
-        });
+        let spec = PathSpec::Random(RandomSpec { seed: 5, ..RandomSpec::default() });
         let heading = HeadingSpec::default();
         let from_spec = spec.build(&heading).ok();
         let same = spec.build_with_seed(&heading, 5).ok();

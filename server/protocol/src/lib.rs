@@ -1,0 +1,1 @@
+//! quadzen wire protocol (work in progress).
