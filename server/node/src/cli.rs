@@ -21,6 +21,8 @@ pub enum Command {
     /// Reproduce the layout of the paper's Table I: each trajectory under no drag
     /// compensation and the circle- and lemniscate-identified coefficients.
     Eval(EvalArgs),
+    /// Identify the rotor-drag coefficients by Nelder-Mead on repeated flights (P §VI).
+    Identify(crate::identify::IdentifyArgs),
     /// List the built-in scenarios.
     Scenarios,
 }

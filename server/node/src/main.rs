@@ -4,6 +4,7 @@ mod cli;
 mod csv_log;
 mod eval;
 mod fly;
+mod identify;
 mod scenarios;
 
 use std::process::ExitCode;
@@ -15,6 +16,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         cli::Command::Fly(args) => fly::run(&args),
         cli::Command::Eval(args) => eval::run(&args),
+        cli::Command::Identify(args) => identify::run(&args),
         cli::Command::Scenarios => {
             for (name, _) in scenarios::BUILTIN {
                 println!("{name}");

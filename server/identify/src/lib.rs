@@ -1,0 +1,1 @@
+//! Drag-coefficient identification (paper §VI). Being written.
