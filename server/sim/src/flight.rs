@@ -1,7 +1,7 @@
 //! One closed-loop flight: the reference, the controller and the plant, stepped at the
 //! control rate.
 
-use crate::control::{ControlOutput, Controller, ControllerParams, RateCommand};
+use crate::control::{ControlOutput, Controller, ControllerParams, Estimate, RateCommand};
 use crate::crash::{Crash, CrashLimits};
 use crate::frames::{Quat, Vec3};
 use crate::plant::{Plant, PlantParams, State};
@@ -119,9 +119,26 @@ impl Flight {
 
     /// The baseline controller's output for the current estimate.
     pub fn nominal(&mut self) -> ControlOutput {
+        self.observe().1
+    }
+
+    /// Draws the state estimate the controller sees now (advancing the noise stream) and the
+    /// baseline controller's output for it.
+    pub fn observe(&mut self) -> (Estimate, ControlOutput) {
         let flat = self.reference_now();
         let est = self.plant.estimate();
-        self.controller.compute(&flat, &est)
+        (est, self.controller.compute(&flat, &est))
+    }
+
+    /// Replaces the plant's parameters (for domain randomisation); takes effect at the next
+    /// `reset`.
+    pub fn set_plant(&mut self, params: PlantParams) {
+        self.plant = Plant::new(params);
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller {
+        &self.controller
     }
 
     /// Sends `cmd` and advances one control period. Returns the record of the step's start.

@@ -10,6 +10,7 @@
 
 pub mod control;
 pub mod crash;
+pub mod env;
 pub mod flight;
 pub mod frames;
 pub mod metrics;

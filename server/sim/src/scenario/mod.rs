@@ -12,6 +12,7 @@ use error::{Invalid, check, check_all};
 
 use crate::control::{ControllerParams, DragCoefficients};
 use crate::crash::CrashLimits;
+use crate::env::EnvSpec;
 use crate::flight::Flight;
 use crate::plant::{Actuation, PlantParams};
 use crate::trajectory::{HeadingSpec, PathSpec, Reference};
@@ -45,6 +46,8 @@ pub struct Scenario {
     pub duration: f64,
     /// Crash limits.
     pub crash: CrashLimits,
+    /// The RL environment's settings.
+    pub env: EnvSpec,
     /// The decoded file, for echoing the configuration.
     pub file: ScenarioFile,
 }
@@ -151,6 +154,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         file.trajectory.build(&file.heading).map_err(|e| Invalid::new("trajectory", "(see message)", e.to_string()))?;
 
     let (warmup, duration) = resolve_run(&file.run, reference.period())?;
+    validate_env(&file.env)?;
     let cr = &file.crash;
     check("crash.max_position_error", cr.max_position_error, |x| x > 0.0, "a distance in m, > 0")?;
     check("crash.ground_z", cr.ground_z, |_| true, "a finite height in m")?;
@@ -173,6 +177,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         warmup,
         duration,
         crash: *cr,
+        env: file.env.clone(),
         file,
     })
 }
@@ -322,6 +327,50 @@ fn validate_plant(p: &PlantParams) -> Result<(), Invalid> {
             "ideal",
             "`rotors` when plant.motor_lag or plant.gyroscopic is true",
         ));
+    }
+    Ok(())
+}
+
+fn validate_env(e: &EnvSpec) -> Result<(), Invalid> {
+    if e.horizons.len() > 16 {
+        return Err(Invalid::new(
+            "env.horizons",
+            format!("{} entries", e.horizons.len()),
+            "at most 16 look-ahead times",
+        ));
+    }
+    check_all("env.horizons", &e.horizons, |x| (0.0..=10.0).contains(&x), "look-ahead times in s between 0 and 10")?;
+    check("env.residual.collective", e.residual.collective, |x| x >= 0.0, "a bound in m/s^2, >= 0")?;
+    check_all("env.residual.rates", &e.residual.rates, |x| x >= 0.0, "bounds in rad/s, >= 0")?;
+    check_all("env.ctbr.rates", &e.ctbr.rates, |x| x > 0.0, "limits in rad/s, > 0")?;
+    let w = &e.reward;
+    check_all(
+        "env.reward",
+        &[w.position, w.velocity, w.effort, w.smoothness, w.crash],
+        |x| x >= 0.0,
+        "weights >= 0 (position, velocity, effort, smoothness, crash)",
+    )?;
+    let r = &e.randomize;
+    let ranges: [(&str, Option<[f64; 2]>, f64, f64); 7] = [
+        ("mass_scale", r.mass_scale, 0.1, 10.0),
+        ("drag_scale", r.drag_scale, 0.0, 10.0),
+        ("kh_scale", r.kh_scale, 0.0, 10.0),
+        ("motor_time_constant", r.motor_time_constant, 0.0, 1.0),
+        ("latency", r.latency, 0.0, 1.0),
+        ("wind_speed", r.wind_speed, 0.0, 30.0),
+        ("speed_scale", r.speed_scale, 0.01, 10.0),
+    ];
+    for (name, range, min, max) in ranges {
+        if let Some([lo, hi]) = range {
+            let ok = lo.is_finite() && hi.is_finite() && min <= lo && lo <= hi && hi <= max;
+            if !ok {
+                return Err(Invalid::new(
+                    format!("env.randomize.{name}"),
+                    format!("[{lo}, {hi}]"),
+                    format!("a range [lo, hi] with {min} <= lo <= hi <= {max}"),
+                ));
+            }
+        }
     }
     Ok(())
 }

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{DragCoefficients, Gains};
 use crate::crash::CrashLimits;
+use crate::env::EnvSpec;
 use crate::plant::{Actuation, DragModel, NoiseParams, RateLoopParams, WindParams};
 use crate::trajectory::{HeadingSpec, PathSpec};
 use crate::vehicle::VehicleParams;
@@ -41,6 +42,9 @@ pub struct ScenarioFile {
     /// When a flight counts as crashed.
     #[serde(default)]
     pub crash: CrashLimits,
+    /// How the scenario is exposed as an RL environment.
+    #[serde(default)]
+    pub env: EnvSpec,
 }
 
 /// Duration and measurement window.

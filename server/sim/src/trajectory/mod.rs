@@ -15,6 +15,8 @@ mod random;
 mod reference;
 mod spec;
 
+pub(crate) use spec::DEFAULT_SPEED;
+
 pub use circle::Plane;
 pub use flat_output::FlatOutput;
 pub use phase::Direction;

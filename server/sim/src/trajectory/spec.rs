@@ -340,7 +340,7 @@ impl RandomSpec {
 }
 
 /// Default constant speed for the circle and the lemniscate, m/s (P §VII-B).
-const DEFAULT_SPEED: f64 = 4.0;
+pub(crate) const DEFAULT_SPEED: f64 = 4.0;
 
 /// The phase law for a constant `speed` or a `ramp`, where `rate_per_speed` converts a speed
 /// (m/s) into a signed phase rate (rad/s).
