@@ -1,0 +1,82 @@
+//! bincode 2 configuration and the size-limited decoder.
+
+use bincode::config::{Configuration, Fixint, Limit, LittleEndian};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::PROTOCOL_VERSION;
+
+/// Largest message accepted, bytes: 1024 envs of a long observation fit many times over, and a
+/// forged length cannot force a huge allocation.
+pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+
+type Config = Configuration<LittleEndian, Fixint, Limit<MAX_MESSAGE_BYTES>>;
+
+fn config() -> Config {
+    bincode::config::standard().with_little_endian().with_fixed_int_encoding().with_limit::<MAX_MESSAGE_BYTES>()
+}
+
+/// A payload that could not be decoded.
+#[derive(Debug, thiserror::Error)]
+pub enum DecodeError {
+    /// Larger than [`MAX_MESSAGE_BYTES`].
+    #[error("payload of {0} bytes exceeds the limit of {MAX_MESSAGE_BYTES} bytes")]
+    TooLarge(usize),
+    /// Shorter than the 4-byte version prefix.
+    #[error("payload of {0} bytes is too short to hold the protocol version")]
+    TooShort(usize),
+    /// The request's protocol version is not ours.
+    #[error("protocol version mismatch: request has version {got}, this server speaks version {PROTOCOL_VERSION}")]
+    Version {
+        /// The version in the request.
+        got: u32,
+    },
+    /// Not a valid message of the expected type.
+    #[error("malformed {what}: {source}")]
+    Malformed {
+        /// The expected message type.
+        what: &'static str,
+        /// bincode's reason.
+        #[source]
+        source: bincode::error::DecodeError,
+    },
+    /// Bytes left over after the message.
+    #[error("malformed {what}: {extra} trailing bytes")]
+    Trailing {
+        /// The expected message type.
+        what: &'static str,
+        /// How many.
+        extra: usize,
+    },
+}
+
+/// Encodes a message.
+pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
+    // Encoding our own types into a Vec cannot fail except beyond the size limit, which no
+    // reply reaches; an empty payload then decodes as malformed on the other side.
+    bincode::serde::encode_to_vec(msg, config()).unwrap_or_default()
+}
+
+/// Decodes a whole message of type `T`.
+pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    let what = std::any::type_name::<T>().rsplit("::").next().unwrap_or("message");
+    if bytes.len() > MAX_MESSAGE_BYTES {
+        return Err(DecodeError::TooLarge(bytes.len()));
+    }
+    let (msg, used) =
+        bincode::serde::decode_from_slice(bytes, config()).map_err(|source| DecodeError::Malformed { what, source })?;
+    if used != bytes.len() {
+        return Err(DecodeError::Trailing { what, extra: bytes.len() - used });
+    }
+    Ok(msg)
+}
+
+/// Decodes a request after checking its leading protocol version.
+pub fn decode_request<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
+    let head: [u8; 4] = bytes.get(..4).and_then(|b| b.try_into().ok()).ok_or(DecodeError::TooShort(bytes.len()))?;
+    let got = u32::from_le_bytes(head);
+    if got != PROTOCOL_VERSION {
+        return Err(DecodeError::Version { got });
+    }
+    decode(bytes)
+}

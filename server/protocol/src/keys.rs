@@ -1,0 +1,54 @@
+//! Key expressions: everything lives under `quadzen/v1/<server-id>/`.
+
+/// The operations, one queryable key each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Operation {
+    /// Versions and capabilities.
+    Hello,
+    /// Create a handle of N envs.
+    Make,
+    /// Reset some or all envs of a handle.
+    Reset,
+    /// Step all envs of a handle.
+    Step,
+    /// Free a handle.
+    Close,
+}
+
+impl Operation {
+    /// All operations.
+    pub const ALL: [Operation; 5] =
+        [Operation::Hello, Operation::Make, Operation::Reset, Operation::Step, Operation::Close];
+
+    /// The last key segment.
+    pub fn name(self) -> &'static str {
+        match self {
+            Operation::Hello => "hello",
+            Operation::Make => "make",
+            Operation::Reset => "reset",
+            Operation::Step => "step",
+            Operation::Close => "close",
+        }
+    }
+
+    /// The operation named by the last segment of `key`.
+    pub fn from_key(key: &str) -> Option<Operation> {
+        let last = key.rsplit('/').next()?;
+        Operation::ALL.into_iter().find(|op| op.name() == last)
+    }
+}
+
+/// `quadzen/v1/<server_id>/<op>`.
+pub fn operation_key(server_id: &str, op: Operation) -> String {
+    format!("quadzen/v1/{server_id}/{}", op.name())
+}
+
+/// Liveliness key of one client: `quadzen/v1/<server_id>/clients/<client_id>`.
+pub fn client_token_key(server_id: &str, client_id: &str) -> String {
+    format!("quadzen/v1/{server_id}/clients/{client_id}")
+}
+
+/// Liveliness key expression of all clients of a server.
+pub fn clients_key(server_id: &str) -> String {
+    format!("quadzen/v1/{server_id}/clients/*")
+}

@@ -1,0 +1,98 @@
+//! The codec: round trips, the version check, the size limit, and hostile bytes.
+
+use proptest::prelude::*;
+use quadzen_protocol::*;
+
+#[test]
+fn a_request_of_another_version_is_refused_with_both_versions_named() {
+    let bytes = encode(&StepRequest { version: PROTOCOL_VERSION + 1, handle: 1, actions: vec![] });
+    let err = decode_request::<StepRequest>(&bytes).expect_err("refused");
+    let msg = err.to_string();
+    assert!(msg.contains("version mismatch") && msg.contains(&format!("{}", PROTOCOL_VERSION + 1)), "{msg}");
+}
+
+#[test]
+fn a_forged_length_cannot_force_a_huge_allocation() {
+    // version, handle, then a Vec<f32> length of 2^60 with no data behind it.
+    let mut bytes = Vec::new();
+    bytes.extend_from_slice(&PROTOCOL_VERSION.to_le_bytes());
+    bytes.extend_from_slice(&7u64.to_le_bytes());
+    bytes.extend_from_slice(&(1u64 << 60).to_le_bytes());
+    let err = decode_request::<StepRequest>(&bytes).expect_err("refused");
+    assert!(matches!(err, DecodeError::Malformed { .. }), "{err}");
+}
+
+#[test]
+fn trailing_bytes_are_an_error() {
+    let mut bytes = encode(&CloseRequest { version: PROTOCOL_VERSION, handle: 1 });
+    bytes.push(0);
+    assert!(matches!(decode_request::<CloseRequest>(&bytes), Err(DecodeError::Trailing { extra: 1, .. })));
+}
+
+#[test]
+fn too_short_for_a_version() {
+    assert!(matches!(decode_request::<Hello>(&[1, 0]), Err(DecodeError::TooShort(2))));
+}
+
+#[test]
+fn step_request_layout_puts_actions_at_byte_20() {
+    let bytes = encode(&StepRequest { version: PROTOCOL_VERSION, handle: 9, actions: vec![1.5, -2.0] });
+    assert_eq!(bytes.len(), 4 + 8 + 8 + 2 * 4);
+    assert_eq!(&bytes[12..20], &2u64.to_le_bytes());
+    assert_eq!(&bytes[20..24], &1.5f32.to_le_bytes());
+}
+
+proptest! {
+    #[test]
+    fn step_requests_round_trip(handle in any::<u64>(), actions in proptest::collection::vec(any::<f32>(), 0..64)) {
+        let msg = StepRequest { version: PROTOCOL_VERSION, handle, actions };
+        let back: StepRequest = decode_request(&encode(&msg)).expect("round trip");
+        prop_assert_eq!(back.handle, msg.handle);
+        prop_assert_eq!(back.actions.len(), msg.actions.len());
+        for (a, b) in back.actions.iter().zip(&msg.actions) {
+            prop_assert_eq!(a.to_bits(), b.to_bits());
+        }
+    }
+
+    #[test]
+    fn random_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..256)) {
+        let _ = decode_request::<MakeRequest>(&bytes);
+        let _ = decode_request::<StepRequest>(&bytes);
+        let _ = decode::<BatchReply>(&bytes);
+    }
+}
+
+#[test]
+fn borrowed_batch_reply_encodes_like_the_owned_one() {
+    let owned = BatchReply {
+        num_envs: 1,
+        obs_len: 2,
+        obs: vec![1.0, 2.0],
+        reward: vec![-1.0],
+        terminated: vec![0],
+        truncated: vec![1],
+        t: vec![0.5],
+        e_p: vec![0.25],
+        crash: vec![0],
+        privileged: vec![0.61],
+        final_obs: vec![0.0, 0.0],
+        final_mask: vec![0],
+        reset_mask: vec![1],
+    };
+    let borrowed = BatchReplyRef {
+        num_envs: owned.num_envs,
+        obs_len: owned.obs_len,
+        obs: &owned.obs,
+        reward: &owned.reward,
+        terminated: &owned.terminated,
+        truncated: &owned.truncated,
+        t: &owned.t,
+        e_p: &owned.e_p,
+        crash: &owned.crash,
+        privileged: &owned.privileged,
+        final_obs: &owned.final_obs,
+        final_mask: &owned.final_mask,
+        reset_mask: &owned.reset_mask,
+    };
+    assert_eq!(encode(&owned), encode(&borrowed));
+}

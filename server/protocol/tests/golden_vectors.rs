@@ -1,0 +1,113 @@
+//! Writes one sample of every message to `tests/vectors/` as `<name>.bin` (the encoding) and
+//! `<name>.json` (the field values). The Python client's tests decode the `.bin` files and
+//! compare field by field with the `.json`, and encode requests and compare bytes, so the Rust
+//! and Python sides of the wire cannot drift apart. JSON writes non-finite floats as null.
+
+use std::path::PathBuf;
+
+use quadzen_protocol::*;
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+fn vectors_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/vectors")
+}
+
+fn write<T: Serialize + DeserializeOwned + PartialEq + std::fmt::Debug>(name: &str, msg: &T) {
+    let bytes = encode(msg);
+    let back: T = decode(&bytes).expect("round trip");
+    assert_eq!(&back, msg, "{name} round-trips");
+    let dir = vectors_dir();
+    std::fs::create_dir_all(&dir).expect("vectors dir");
+    std::fs::write(dir.join(format!("{name}.bin")), &bytes).expect("write bin");
+    let json = serde_json::to_string_pretty(msg).expect("json");
+    std::fs::write(dir.join(format!("{name}.json")), json + "\n").expect("write json");
+}
+
+fn space(names: &[&str], low: f32, high: f32) -> SpaceSpec {
+    SpaceSpec {
+        shape: vec![names.len() as u32],
+        dtype: "float32".into(),
+        low: vec![low; names.len()],
+        high: vec![high; names.len()],
+        names: names.iter().map(|s| s.to_string()).collect(),
+    }
+}
+
+#[test]
+fn golden_vectors_of_every_message() {
+    write("hello", &Hello { version: PROTOCOL_VERSION });
+    write(
+        "hello_reply",
+        &HelloReply {
+            protocol_version: PROTOCOL_VERSION,
+            server_version: "0.1.0".into(),
+            capabilities: vec!["autoreset:next_step".into(), "autoreset:same_step".into()],
+            scenarios: vec!["circle".into(), "lemniscate".into()],
+        },
+    );
+    write(
+        "make_request",
+        &MakeRequest {
+            version: PROTOCOL_VERSION,
+            client_id: "client-42".into(),
+            scenario: "circle".into(),
+            inline: 0,
+            overrides_json: r#"{"plant":{"latency":0.02}}"#.into(),
+            num_envs: 3,
+            seed: 12345678901234,
+            autoreset: 1,
+        },
+    );
+    write(
+        "make_reply",
+        &MakeReply {
+            handle: 7,
+            num_envs: 3,
+            observation: space(&["pos_err_x", "pos_err_y"], f32::NEG_INFINITY, f32::INFINITY),
+            action: space(&["d_c_cmd", "d_w_x", "d_w_y", "d_w_z"], -1.0, 1.0),
+            privileged_names: vec!["mass".into(), "drag_x".into()],
+            control_dt: 1.0 / 55.0,
+            max_episode_steps: 1100,
+            scenario_name: "circle".into(),
+            action_mode: "residual".into(),
+            autoreset: 0,
+        },
+    );
+    write(
+        "reset_request",
+        &ResetRequest { version: PROTOCOL_VERSION, handle: 7, seeds: vec![1, 2, 3], mask: vec![1, 0, 1] },
+    );
+    write(
+        "step_request",
+        &StepRequest {
+            version: PROTOCOL_VERSION,
+            handle: 7,
+            actions: vec![0.5, -0.25, 0.0, 1.0, -1.0, 0.125, 0.75, -0.5],
+        },
+    );
+    write(
+        "batch_reply",
+        &BatchReply {
+            num_envs: 2,
+            obs_len: 3,
+            obs: vec![0.1, -0.2, 0.3, 1.5, 2.5, -3.5],
+            reward: vec![-0.5, -1.25],
+            terminated: vec![0, 1],
+            truncated: vec![1, 0],
+            t: vec![0.018, 0.036],
+            e_p: vec![0.01, 0.02],
+            crash: vec![0, 3],
+            privileged: vec![0.61, 0.468, 0.61, 0.5],
+            final_obs: vec![0.0, 0.0, 0.0, 9.0, 8.0, 7.0],
+            final_mask: vec![0, 1],
+            reset_mask: vec![0, 1],
+        },
+    );
+    write("close_request", &CloseRequest { version: PROTOCOL_VERSION, handle: 7 });
+    write("close_reply", &CloseReply { closed: 1 });
+    write(
+        "error_reply",
+        &ErrorReply::new(ErrorCode::BadAction, "actions: env 1, element 2 is NaN; actions must be finite"),
+    );
+}
