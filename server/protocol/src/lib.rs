@@ -15,8 +15,8 @@ pub use codec::{DecodeError, MAX_MESSAGE_BYTES, decode, decode_request, encode};
 pub use error::{ErrorCode, ErrorReply};
 pub use keys::{Operation, client_token_key, clients_key, operation_key};
 pub use messages::{
-    BatchReply, BatchReplyRef, CloseReply, CloseRequest, Hello, HelloReply, MakeReply, MakeRequest, ResetRequest, SpaceSpec,
-    StepRequest,
+    BatchReply, BatchReplyRef, CloseReply, CloseRequest, Hello, HelloReply, MakeReply, MakeRequest, ResetRequest,
+    SpaceSpec, StepRequest,
 };
 
 /// The protocol version. Every request carries it first; the server refuses other versions.

@@ -127,7 +127,13 @@ impl Flight {
     pub fn observe(&mut self) -> (Estimate, ControlOutput) {
         let flat = self.reference_now();
         let est = self.plant.estimate();
-        (est, self.controller.compute(&flat, &est))
+        let out = if self.controller.params().rate_feedforward_midpoint {
+            let mid = self.reference.sample(self.plant.time() + 0.5 * self.control_dt);
+            self.controller.compute_split(&flat, &mid, &est)
+        } else {
+            self.controller.compute(&flat, &est)
+        };
+        (est, out)
     }
 
     /// Replaces the plant's parameters (for domain randomisation); takes effect at the next

@@ -55,6 +55,19 @@ pub fn reference_inputs(flat: &FlatOutput, drag: &DragCoefficients, x_b_est: &Ve
     // TR (35), or TR (110) when beta x x_B vanishes.
     let y_b = try_normalize(&beta.cross(&x_b), EPS).or_else(|| try_normalize(&z_b_est.cross(&x_b), EPS)).unwrap_or(y_c);
     let z_b = x_b.cross(&y_b); // TR (36)
+    // TR (34)-(36) fix the axes only up to sign: when alpha and beta point opposite ways (a
+    // level descent faster than g/d_x) they can yield a body turned by 180 deg or thrusting
+    // downwards. Pick the variant with c >= 0 and y_C . y_B >= 0, the one P (34) and TR (48)
+    // assume; truly inverted flight already satisfies both and is left as TR §4 describes.
+    let (mut x_b, mut y_b, mut z_b) = (x_b, y_b, z_b);
+    if z_b.dot(&(thrust_dir + dz * v)) < 0.0 {
+        x_b = -x_b;
+        z_b = -z_b;
+    }
+    if y_c.dot(&y_b) < 0.0 {
+        x_b = -x_b;
+        y_b = -y_b;
+    }
 
     let c = z_b.dot(&(thrust_dir + dz * v)); // TR (41)
     let v_h = v.dot(&(x_b + y_b));

@@ -64,13 +64,24 @@ pub struct ControlOutput {
 }
 
 /// Controller configuration: which drag model it assumes and its gains.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ControllerParams {
     /// The drag the controller compensates: `DragCoefficients::NONE` for the drag-unaware
     /// variant.
     pub drag: DragCoefficients,
     /// Feedback gains.
     pub gains: Gains,
+    /// Sample the rate feed-forward in the middle of the control period the command is held
+    /// over, instead of at its start. The paper does not say; on by default because the
+    /// start-sampled feed-forward lags by half a period (a first-order error that open-loop
+    /// flight integrates: 0.2 m over 10 s at 1 kHz, against 0.1 mm at the midpoint).
+    pub rate_feedforward_midpoint: bool,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self { drag: DragCoefficients::NONE, gains: Gains::default(), rate_feedforward_midpoint: true }
+    }
 }
 
 /// The flatness-based controller of P §V.
@@ -92,7 +103,15 @@ impl Controller {
 
     /// One evaluation of the control law for the reference `flat` and the estimate `est`.
     pub fn compute(&self, flat: &FlatOutput, est: &Estimate) -> ControlOutput {
-        let ControllerParams { drag, gains } = &self.params;
+        self.compute_split(flat, flat, est)
+    }
+
+    /// As `compute`, but the rate feed-forward (w_ref, w'_ref and the R_ref that rotates them)
+    /// comes from `flat_rates`. A command held over a control period is best matched by the
+    /// reference in the middle of that period: sampling the rates there turns the hold's
+    /// first-order lag into a second-order error (see `ControllerParams`).
+    pub fn compute_split(&self, flat: &FlatOutput, flat_rates: &FlatOutput, est: &Estimate) -> ControlOutput {
+        let ControllerParams { drag, gains, .. } = &self.params;
         let r_est = est.q.to_rotation_matrix().into_inner();
         let x_b_est = r_est.column(0).into_owned();
         let z_b_est = r_est.column(2).into_owned();
@@ -108,10 +127,11 @@ impl Controller {
         // Reference rates live in the reference body frame; rotate them into the estimated one
         // (notes §3): w_des = R^T R_ref w_ref + w_fb, P (37);
         // w'_des = R^T R_ref w'_ref - [w]x R^T R_ref w_ref, P (38).
-        let est_from_ref = r_est.transpose() * r_ref;
-        let w_ref = est_from_ref * reference.w_body;
+        let rates = if flat_rates == flat { reference } else { reference_inputs(flat_rates, drag, &x_b_est, &z_b_est) };
+        let est_from_ref = r_est.transpose() * rates.world_from_body;
+        let w_ref = est_from_ref * rates.w_body;
         let w_fb = attitude::feedback_rates(gains, &est.q, &q_des);
-        let w_dot_des = est_from_ref * reference.w_dot_body - skew(&est.w) * w_ref;
+        let w_dot_des = est_from_ref * rates.w_dot_body - skew(&est.w) * w_ref;
 
         ControlOutput { command: RateCommand { c_cmd, w_des: w_ref + w_fb, w_dot_des }, reference, q_des, a_des }
     }

@@ -222,25 +222,6 @@ impl TrackEnvBatch {
         self.prepare(out);
         let d = self.obs_len;
         let mode = self.autoreset;
-        let step_one = |((env, ended), (obs, final_obs)): ((&mut TrackEnv, &mut bool), (&mut [f32], &mut [f32])),
-                        action: &[f32]| {
-            let a = [action[0], action[1], action[2], action[3]];
-            if mode == AutoresetMode::NextStep && *ended {
-                let info = env.reset(None, obs);
-                *ended = false;
-                return EnvOut { result: StepResult { info, ..StepResult::default() }, ended: false, reset: true };
-            }
-            let result = env.step(&a, obs);
-            let done = result.terminated || result.truncated;
-            if mode == AutoresetMode::SameStep && done {
-                final_obs.copy_from_slice(obs);
-                let info = env.reset(None, obs);
-                // The step's own flags and reward stay; its info describes the new episode.
-                return EnvOut { result: StepResult { info, ..result }, ended: true, reset: true };
-            }
-            *ended = done;
-            EnvOut { result, ended: false, reset: false }
-        };
         let items =
             self.envs.iter_mut().zip(self.ended.iter_mut()).zip(out.obs.chunks_mut(d).zip(out.final_obs.chunks_mut(d)));
         if n >= PARALLEL_FROM {
@@ -249,11 +230,15 @@ impl TrackEnvBatch {
                 .zip(self.ended.par_iter_mut())
                 .zip(out.obs.par_chunks_mut(d).zip(out.final_obs.par_chunks_mut(d)))
                 .zip(actions.par_chunks(4))
-                .map(|(item, a)| step_one(item, a))
+                .map(|(((env, ended), (obs, fin)), a)| step_one(mode, env, ended, obs, fin, a))
                 .collect_into_vec(&mut self.scratch);
         } else {
             self.scratch.clear();
-            self.scratch.extend(items.zip(actions.chunks(4)).map(|(item, a)| step_one(item, a)));
+            self.scratch.extend(
+                items
+                    .zip(actions.chunks(4))
+                    .map(|(((env, ended), (obs, fin)), a)| step_one(mode, env, ended, obs, fin, a)),
+            );
         }
         for (i, r) in self.scratch.iter().enumerate() {
             out.reward[i] = r.result.reward;
@@ -268,6 +253,33 @@ impl TrackEnvBatch {
         }
         Ok(())
     }
+}
+
+/// One env's step under the autoreset `mode`; `ended` carries "the last step ended it".
+fn step_one(
+    mode: AutoresetMode,
+    env: &mut TrackEnv,
+    ended: &mut bool,
+    obs: &mut [f32],
+    final_obs: &mut [f32],
+    action: &[f32],
+) -> EnvOut {
+    let a = [action[0], action[1], action[2], action[3]];
+    if mode == AutoresetMode::NextStep && *ended {
+        let info = env.reset(None, obs);
+        *ended = false;
+        return EnvOut { result: StepResult { info, ..StepResult::default() }, ended: false, reset: true };
+    }
+    let result = env.step(&a, obs);
+    let done = result.terminated || result.truncated;
+    if mode == AutoresetMode::SameStep && done {
+        final_obs.copy_from_slice(obs);
+        let info = env.reset(None, obs);
+        // The step's own flags and reward stay; its info describes the new episode.
+        return EnvOut { result: StepResult { info, ..result }, ended: true, reset: true };
+    }
+    *ended = done;
+    EnvOut { result, ended: false, reset: false }
 }
 
 fn write_info(out: &mut BatchOutput, i: usize, info: &StepInfo) {

@@ -148,7 +148,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         ControllerVariant::NoDrag => DragCoefficients::NONE,
         ControllerVariant::DragAware => c.drag,
     };
-    let controller = ControllerParams { drag, gains: c.gains };
+    let controller = ControllerParams { drag, gains: c.gains, rate_feedforward_midpoint: c.rate_feedforward_midpoint };
 
     let reference =
         file.trajectory.build(&file.heading).map_err(|e| Invalid::new("trajectory", "(see message)", e.to_string()))?;

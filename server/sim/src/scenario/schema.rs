@@ -129,6 +129,8 @@ pub struct ControllerSpec {
     pub rate_hz: f64,
     /// Feedback gains.
     pub gains: Gains,
+    /// Sample the rate feed-forward mid-period (`ControllerParams::rate_feedforward_midpoint`).
+    pub rate_feedforward_midpoint: bool,
 }
 
 impl Default for ControllerSpec {
@@ -138,6 +140,7 @@ impl Default for ControllerSpec {
             drag: DragCoefficients::CIRCLE_ID,
             rate_hz: 55.0,
             gains: Gains::default(),
+            rate_feedforward_midpoint: true,
         }
     }
 }
