@@ -23,6 +23,11 @@ pub enum Command {
     Eval(EvalArgs),
     /// Identify the rotor-drag coefficients by Nelder-Mead on repeated flights (P §VI).
     Identify(crate::identify::IdentifyArgs),
+    /// Serve environments over Zenoh (make/reset/step/close), for the Python client.
+    Serve(crate::serve::ServeArgs),
+    /// Answer queries with their own payload (the benchmark's round-trip floor).
+    #[command(hide = true)]
+    Echo(crate::echo::EchoArgs),
     /// List the built-in scenarios.
     Scenarios,
 }

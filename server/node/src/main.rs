@@ -2,10 +2,12 @@
 
 mod cli;
 mod csv_log;
+mod echo;
 mod eval;
 mod fly;
 mod identify;
 mod scenarios;
+mod serve;
 
 use std::process::ExitCode;
 
@@ -13,10 +15,13 @@ use clap::Parser;
 
 fn main() -> ExitCode {
     let cli = cli::Cli::parse();
+    init_logging();
     let result = match cli.command {
         cli::Command::Fly(args) => fly::run(&args),
         cli::Command::Eval(args) => eval::run(&args),
         cli::Command::Identify(args) => identify::run(&args),
+        cli::Command::Serve(args) => serve::run(&args),
+        cli::Command::Echo(args) => echo::run(&args),
         cli::Command::Scenarios => {
             for (name, _) in scenarios::BUILTIN {
                 println!("{name}");
@@ -34,4 +39,11 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Logs to stderr; `RUST_LOG` overrides the default (ours at info, Zenoh's at warn).
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("quadzen=info,zenoh=warn"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
 }

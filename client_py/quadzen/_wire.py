@@ -1,0 +1,274 @@
+"""The wire format: the only module that knows the bincode layouts of ``docs/protocol.md``.
+
+bincode 2 with fixed-width little-endian integers: integers are ``<u1/<u4/<u8``, ``f32``/``f64``
+little-endian, a string or a sequence is a ``u64`` length then its elements. Arrays in replies
+are returned as read-only ``numpy.frombuffer`` views into the reply bytes, never copied.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+PROTOCOL_VERSION = 1
+
+F32 = npt.NDArray[np.float32]
+U8 = npt.NDArray[np.uint8]
+
+
+class WireError(ValueError):
+    """A payload that does not decode as the expected message."""
+
+
+def _str(s: str) -> bytes:
+    b = s.encode()
+    return struct.pack("<Q", len(b)) + b
+
+
+class _Reader:
+    __slots__ = ("buf", "pos")
+
+    def __init__(self, buf: bytes) -> None:
+        self.buf = buf
+        self.pos = 0
+
+    def _take(self, n: int) -> int:
+        start = self.pos
+        if start + n > len(self.buf):
+            raise WireError(f"payload ends at byte {len(self.buf)}, needed {start + n}")
+        self.pos = start + n
+        return start
+
+    def u8(self) -> int:
+        return self.buf[self._take(1)]
+
+    def u16(self) -> int:
+        return int(struct.unpack_from("<H", self.buf, self._take(2))[0])
+
+    def u32(self) -> int:
+        return int(struct.unpack_from("<I", self.buf, self._take(4))[0])
+
+    def u64(self) -> int:
+        return int(struct.unpack_from("<Q", self.buf, self._take(8))[0])
+
+    def f64(self) -> float:
+        return float(struct.unpack_from("<d", self.buf, self._take(8))[0])
+
+    def string(self) -> str:
+        n = self.u64()
+        start = self._take(n)
+        return self.buf[start : start + n].decode()
+
+    def strings(self) -> list[str]:
+        return [self.string() for _ in range(self.u64())]
+
+    def array(self, dtype: str, itemsize: int) -> npt.NDArray[np.generic]:
+        n = self.u64()
+        start = self._take(n * itemsize)
+        return np.frombuffer(self.buf, dtype=dtype, count=n, offset=start)
+
+    def f32s(self) -> F32:
+        return self.array("<f4", 4)  # type: ignore[return-value]
+
+    def u8s(self) -> U8:
+        return self.array("u1", 1)  # type: ignore[return-value]
+
+    def u32s(self) -> list[int]:
+        return [int(x) for x in self.array("<u4", 4)]
+
+    def u64s(self) -> list[int]:
+        return [int(x) for x in self.array("<u8", 8)]
+
+    def done(self, what: str) -> None:
+        if self.pos != len(self.buf):
+            raise WireError(f"malformed {what}: {len(self.buf) - self.pos} trailing bytes")
+
+
+# ---- requests ---------------------------------------------------------------------------
+
+
+def encode_hello() -> bytes:
+    return struct.pack("<I", PROTOCOL_VERSION)
+
+
+def encode_make(
+    *,
+    client_id: str,
+    scenario: str,
+    inline: bool,
+    overrides_json: str,
+    num_envs: int,
+    seed: int,
+    autoreset: int,
+) -> bytes:
+    return b"".join(
+        [
+            struct.pack("<I", PROTOCOL_VERSION),
+            _str(client_id),
+            _str(scenario),
+            struct.pack("<B", 1 if inline else 0),
+            _str(overrides_json),
+            struct.pack("<IQB", num_envs, seed, autoreset),
+        ]
+    )
+
+
+def encode_reset(handle: int, seeds: list[int] | None, mask: npt.ArrayLike | None) -> bytes:
+    s = np.asarray(seeds if seeds is not None else [], dtype="<u8")
+    m = np.asarray(mask if mask is not None else [], dtype=bool).astype("u1", copy=False)
+    return b"".join(
+        [
+            struct.pack("<IQQ", PROTOCOL_VERSION, handle, s.size),
+            s.tobytes(),
+            struct.pack("<Q", m.size),
+            m.tobytes(),
+        ]
+    )
+
+
+def encode_step(handle: int, actions: F32) -> bytes:
+    """``actions`` must already be a C-contiguous little-endian float32 array."""
+    return struct.pack("<IQQ", PROTOCOL_VERSION, handle, actions.size) + actions.tobytes()
+
+
+def encode_close(handle: int) -> bytes:
+    return struct.pack("<IQ", PROTOCOL_VERSION, handle)
+
+
+# ---- replies ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HelloReply:
+    protocol_version: int
+    server_version: str
+    capabilities: list[str]
+    scenarios: list[str]
+
+
+@dataclass(frozen=True)
+class SpaceSpec:
+    shape: list[int]
+    dtype: str
+    low: F32
+    high: F32
+    names: list[str]
+
+
+@dataclass(frozen=True)
+class MakeReply:
+    handle: int
+    num_envs: int
+    observation: SpaceSpec
+    action: SpaceSpec
+    privileged_names: list[str]
+    control_dt: float
+    max_episode_steps: int
+    scenario_name: str
+    action_mode: str
+    autoreset: int
+
+
+@dataclass(frozen=True)
+class BatchReply:
+    """One row per env; every array is a read-only view into the reply bytes."""
+
+    num_envs: int
+    obs_len: int
+    obs: F32
+    reward: F32
+    terminated: U8
+    truncated: U8
+    t: F32
+    e_p: F32
+    crash: U8
+    privileged: F32
+    final_obs: F32
+    final_mask: U8
+    reset_mask: U8
+
+
+@dataclass(frozen=True)
+class CloseReply:
+    closed: bool
+
+
+@dataclass(frozen=True)
+class ErrorReply:
+    code: int
+    message: str
+
+
+def decode_hello_reply(buf: bytes) -> HelloReply:
+    r = _Reader(buf)
+    out = HelloReply(r.u32(), r.string(), r.strings(), r.strings())
+    r.done("hello reply")
+    return out
+
+
+def _space(r: _Reader) -> SpaceSpec:
+    return SpaceSpec(r.u32s(), r.string(), r.f32s(), r.f32s(), r.strings())
+
+
+def decode_make_reply(buf: bytes) -> MakeReply:
+    r = _Reader(buf)
+    out = MakeReply(
+        handle=r.u64(),
+        num_envs=r.u32(),
+        observation=_space(r),
+        action=_space(r),
+        privileged_names=r.strings(),
+        control_dt=r.f64(),
+        max_episode_steps=r.u64(),
+        scenario_name=r.string(),
+        action_mode=r.string(),
+        autoreset=r.u8(),
+    )
+    r.done("make reply")
+    return out
+
+
+def decode_batch_reply(buf: bytes) -> BatchReply:
+    r = _Reader(buf)
+    out = BatchReply(
+        num_envs=r.u32(),
+        obs_len=r.u32(),
+        obs=r.f32s(),
+        reward=r.f32s(),
+        terminated=r.u8s(),
+        truncated=r.u8s(),
+        t=r.f32s(),
+        e_p=r.f32s(),
+        crash=r.u8s(),
+        privileged=r.f32s(),
+        final_obs=r.f32s(),
+        final_mask=r.u8s(),
+        reset_mask=r.u8s(),
+    )
+    r.done("batch reply")
+    n, d = out.num_envs, out.obs_len
+    if out.obs.size != n * d or out.reward.size != n or out.final_obs.size != n * d:
+        raise WireError(f"batch reply arrays do not match {n} envs x {d} observations")
+    return out
+
+
+def decode_close_reply(buf: bytes) -> CloseReply:
+    r = _Reader(buf)
+    out = CloseReply(bool(r.u8()))
+    r.done("close reply")
+    return out
+
+
+def decode_error_reply(buf: bytes) -> ErrorReply:
+    r = _Reader(buf)
+    out = ErrorReply(r.u16(), r.string())
+    r.done("error reply")
+    return out
+
+
+def decode_request_version(buf: bytes) -> int:
+    """The leading protocol version of a request (for tests and diagnostics)."""
+    return _Reader(buf).u32()

@@ -1,0 +1,165 @@
+"""``quadzen/Track-v0``: track a reference trajectory with a rotor-drag quadrotor."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import numpy.typing as npt
+from gymnasium import spaces
+
+from quadzen import _wire
+from quadzen._handle import EnvHandle
+from quadzen._transport import DEFAULT_SERVER_ID, Connection
+
+ObsType = npt.NDArray[np.float32]
+ActType = npt.NDArray[np.float32]
+
+
+def box_from_spec(spec: _wire.SpaceSpec) -> spaces.Box:
+    return spaces.Box(low=np.array(spec.low), high=np.array(spec.high), dtype=np.float32)
+
+
+class TrackEnv(gym.Env[ObsType, ActType]):
+    """
+    ## Description
+
+    A quadrotor subject to rotor drag (Faessler, Franchi and Scaramuzza, RA-L 2018) flies a
+    reference trajectory, simulated by a Rust server reached over Zenoh. By default the
+    paper's differential-flatness controller flies it and the action is a bounded *residual*
+    on the controller's command, so a zero action is exactly the baseline. The plant has what
+    the controller's model leaves out: drag that grows with rotor speed, motor lag, a discrete
+    rate loop with mixer saturation, and, per scenario, latency, estimate noise and wind.
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)``, meaning set by the scenario's ``[env] action_mode``:
+
+    | mode | index 0 | indices 1-3 |
+    |---|---|---|
+    | ``residual`` (default) | added to c_cmd: a x 2 m/s^2 | added to w_des: a x (1.5, 1.5, 1.0) rad/s |
+    | ``ctbr`` | collective thrust over the vehicle's range | body rates: a x (10, 10, 5) rad/s |
+    | ``none`` | ignored: the baseline flies | ignored |
+
+    Values outside [-1, 1] are clipped; NaN or inf raise ``BadAction``.
+
+    ## Observation Space
+
+    ``Box(-inf, inf, (D,), float32)``; element names are in ``observation_names``. With the
+    default ``[env]`` (rotation matrix, horizons 0.1, 0.3, 0.6 s, residual mode), D = 35:
+
+    | index | name | unit |
+    |---|---|---|
+    | 0-2 | ``pos_err_x..z``: estimated p - p_ref (world) | m |
+    | 3-5 | ``vel_err_x..z``: estimated v - v_ref (world) | m/s |
+    | 6-14 | ``rot_00..rot_22``: R = world_from_body, row-major (``six_d``: 6 entries) | - |
+    | 15-17 | ``w_x..z``: estimated body rates | rad/s |
+    | 18-26 | ``ref_<h>s_x..z``: p_ref(t + h) - p for each horizon h (world) | m |
+    | 27-30 | ``last_action_0..3`` | - |
+    | 31-34 | ``nominal_c_cmd``, ``nominal_w_x..z``: the baseline's command (residual mode only) | m/s^2, rad/s |
+
+    ## Rewards
+
+    Per control step, from the true state after it:
+    ``-(1.0 |e_p| + 0.05 |e_v| + 0.01 |a|^2 + 0.01 |a - a_prev|^2)``, and ``-50`` on a crash;
+    the weights are the scenario's ``[env.reward]``.
+
+    ## Starting State
+
+    Exactly on the reference at t = 0 (position, velocity, attitude, rates, rotor thrusts),
+    with the scenario's domain randomisation (``[env.randomize]``) drawn from the seed.
+
+    ## Episode End
+
+    - Termination: a crash (ground, leaving the arena box, or |E_p| above the limit).
+    - Truncation: the scenario's end (warm-up plus duration).
+
+    ``info``: ``t`` (simulated time, s), ``e_p`` (true |E_p|, m), ``crash`` (0 none, 1 ground,
+    2 box, 3 position error, 4 diverged) and ``privileged`` (true mass, drag, k_h, motor time
+    constant, latency, wind; names in ``privileged_names``) for asymmetric critics. No
+    wall-clock values.
+
+    ## Arguments
+
+    ```python
+    gymnasium.make("quadzen/Track-v0", scenario="circle", overrides=None, action_mode=None,
+                   seed=None, endpoint=None, connection=None, server_id="local", timeout=10.0)
+    ```
+
+    - ``scenario``: a built-in name (``circle``, ``lemniscate``, ``circle_ramp``,
+      ``lemniscate_ramp``, ``hover``, ``train_random``), a path to a ``.toml`` file, or TOML text.
+    - ``overrides``: tables merged over the scenario, e.g. ``{"plant": {"latency": 0.02}}``.
+    - ``action_mode``: shorthand for ``overrides={"env": {"action_mode": ...}}``.
+    - ``endpoint``: a remote server (``tcp/host:7447``). Without it, the env uses a server on
+      ``tcp/127.0.0.1:7447`` and starts one (``$QUADZEN_SERVER``, ``quadzen`` on PATH, or this
+      repository's build) if none answers; it stops when the last env using it closes.
+    - ``connection``: a ``quadzen.connect(...)`` connection to share.
+    - ``timeout``: seconds before a silent server raises ``ServerUnavailable``.
+
+    ## Version History
+
+    - v0: initial version.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
+
+    def __init__(
+        self,
+        scenario: str | Path = "circle",
+        *,
+        overrides: Mapping[str, Any] | None = None,
+        action_mode: str | None = None,
+        seed: int | None = None,
+        endpoint: str | None = None,
+        connection: Connection | None = None,
+        server_id: str = DEFAULT_SERVER_ID,
+        timeout: float = 10.0,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r} is not supported yet")
+        self._handle = EnvHandle(
+            num_envs=1,
+            scenario=scenario,
+            overrides=overrides,
+            action_mode=action_mode,
+            seed=seed,
+            autoreset="disabled",
+            connection=connection,
+            endpoint=endpoint,
+            server_id=server_id,
+            timeout=timeout,
+        )
+        spec = self._handle.spec
+        self.observation_space = box_from_spec(spec.observation)
+        self.action_space = box_from_spec(spec.action)
+        self.observation_names: list[str] = spec.observation.names
+        self.privileged_names: list[str] = spec.privileged_names
+        self.control_dt: float = spec.control_dt
+        self.max_episode_steps: int = spec.max_episode_steps
+        self.metadata = {"render_modes": [], "render_fps": round(1.0 / spec.control_dt)}
+        self.render_mode = None
+
+    def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
+        return {"t": float(r.t[0]), "e_p": float(r.e_p[0]), "crash": int(r.crash[0]), "privileged": r.privileged}
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is None and not hasattr(self, "_seeded"):
+            # Gymnasium leaves the first unseeded reset to the env: draw from its own RNG so
+            # that a global np.random seed still reproduces the run.
+            seed = int(self.np_random.integers(0, 2**63 - 1))
+        self._seeded = True
+        r = self._handle.reset(None if seed is None else [seed])
+        return r.obs, self._info(r)
+
+    def step(self, action: ActType) -> tuple[ObsType, float, bool, bool, dict[str, Any]]:
+        r = self._handle.step(action)
+        return r.obs, float(r.reward[0]), bool(r.terminated[0]), bool(r.truncated[0]), self._info(r)
+
+    def close(self) -> None:
+        self._handle.close()
+        super().close()

@@ -1,0 +1,86 @@
+"""Exceptions. Server errors carry the server's message and its stable code."""
+
+from __future__ import annotations
+
+
+class QuadzenError(Exception):
+    """Base of every quadzen error."""
+
+
+class ServerUnavailable(QuadzenError):
+    """No server answered at the endpoint within the timeout (not running, unreachable, or dead)."""
+
+
+class ServerError(QuadzenError):
+    """The server refused a request; ``code`` is the protocol's stable error code."""
+
+    code = 0
+    name = "server_error"
+
+    def __init__(self, message: str, code: int | None = None) -> None:
+        super().__init__(message)
+        self.message = message
+        if code is not None:
+            self.code = code
+
+
+class MalformedRequest(ServerError):
+    code, name = 1, "malformed"
+
+
+class VersionMismatch(ServerError):
+    code, name = 2, "version_mismatch"
+
+
+class UnknownHandle(ServerError):
+    code, name = 3, "unknown_handle"
+
+
+class BadAction(ServerError, ValueError):
+    code, name = 4, "bad_action"
+
+
+class BadScenario(ServerError, ValueError):
+    code, name = 5, "bad_scenario"
+
+
+class PayloadTooLarge(ServerError):
+    code, name = 6, "too_large"
+
+
+class NeedsReset(ServerError):
+    code, name = 7, "needs_reset"
+
+
+class LimitExceeded(ServerError):
+    code, name = 8, "limit"
+
+
+class InternalServerError(ServerError):
+    code, name = 9, "internal"
+
+
+class BadReset(ServerError, ValueError):
+    code, name = 10, "bad_reset"
+
+
+_BY_CODE: dict[int, type[ServerError]] = {
+    cls.code: cls
+    for cls in (
+        MalformedRequest,
+        VersionMismatch,
+        UnknownHandle,
+        BadAction,
+        BadScenario,
+        PayloadTooLarge,
+        NeedsReset,
+        LimitExceeded,
+        InternalServerError,
+        BadReset,
+    )
+}
+
+
+def from_code(code: int, message: str) -> ServerError:
+    """The exception for a server error code (``ServerError`` for codes this client predates)."""
+    return _BY_CODE.get(code, ServerError)(message, code)

@@ -1,0 +1,136 @@
+"""``quadzen/Track-v0`` as a native ``gymnasium.vector.VectorEnv``: N envs, one query a step."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from quadzen import _wire
+from quadzen._handle import EnvHandle
+from quadzen._transport import DEFAULT_SERVER_ID, Connection
+from quadzen.env import box_from_spec
+
+_MODES = {
+    AutoresetMode.NEXT_STEP: "next_step",
+    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.DISABLED: "disabled",
+}
+
+
+class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]):
+    """N tracking envs stepped together on the server (see ``quadzen.env.TrackEnv`` for the
+    observation, action, reward and episode end of each).
+
+    ``gymnasium.make_vec("quadzen/Track-v0", num_envs=N, vectorization_mode="vector_entry_point")``.
+
+    Autoreset is ``NEXT_STEP`` by default (declared in ``metadata["autoreset_mode"]``):
+    the step after an episode ends resets that env, ignoring its action and returning reward 0.
+    ``autoreset_mode=AutoresetMode.SAME_STEP`` resets in the ending step and puts the last
+    observation in ``info["final_obs"]`` (mask ``info["_final_obs"]``); ``DISABLED`` leaves
+    ended envs to ``reset(options={"reset_mask": mask})``.
+
+    ``info`` holds arrays with one row per env: ``t``, ``e_p``, ``crash`` and ``privileged``
+    (N x P, names in ``privileged_names``), each with its ``_name`` mask as Gymnasium expects.
+    Returned arrays are read-only views of the server's reply (no copies).
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: str | Path = "circle",
+        *,
+        overrides: Mapping[str, Any] | None = None,
+        action_mode: str | None = None,
+        seed: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        endpoint: str | None = None,
+        connection: Connection | None = None,
+        server_id: str = DEFAULT_SERVER_ID,
+        timeout: float = 10.0,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r} is not supported yet")
+        mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        self._handle = EnvHandle(
+            num_envs=num_envs,
+            scenario=scenario,
+            overrides=overrides,
+            action_mode=action_mode,
+            seed=seed,
+            autoreset=_MODES[mode],
+            connection=connection,
+            endpoint=endpoint,
+            server_id=server_id,
+            timeout=timeout,
+        )
+        spec = self._handle.spec
+        self.num_envs = num_envs
+        self.single_observation_space = box_from_spec(spec.observation)
+        self.single_action_space = box_from_spec(spec.action)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.observation_names: list[str] = spec.observation.names
+        self.privileged_names: list[str] = spec.privileged_names
+        self.control_dt: float = spec.control_dt
+        self.max_episode_steps: int = spec.max_episode_steps
+        self.metadata = {"autoreset_mode": mode, "render_modes": [], "render_fps": round(1.0 / spec.control_dt)}
+        self.render_mode = None
+        self._all = np.ones(num_envs, dtype=bool)
+
+    def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
+        n = self.num_envs
+        info: dict[str, Any] = {
+            "t": r.t,
+            "e_p": r.e_p,
+            "crash": r.crash,
+            "privileged": r.privileged.reshape(n, -1),
+        }
+        for k in list(info):
+            info[f"_{k}"] = self._all
+        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
+            info["final_obs"] = r.final_obs.reshape(n, -1)
+            info["_final_obs"] = r.final_mask.view(np.bool_)
+        return info
+
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        super().reset(seed=seed)
+        seeds: list[int] | None
+        if seed is None:
+            seeds = None
+        elif isinstance(seed, int):
+            seeds = [seed + i for i in range(self.num_envs)]
+        else:
+            seeds = [int(s) for s in seed]
+        mask = None if options is None else options.get("reset_mask")
+        r = self._handle.reset(seeds, mask)
+        return r.obs.reshape(self.num_envs, -1), self._info(r)
+
+    def step(
+        self, actions: npt.ArrayLike
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float32],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        dict[str, Any],
+    ]:
+        r = self._handle.step(actions)
+        return (
+            r.obs.reshape(self.num_envs, -1),
+            r.reward,
+            r.terminated.view(np.bool_),
+            r.truncated.view(np.bool_),
+            self._info(r),
+        )
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self._handle.close()
