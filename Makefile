@@ -10,8 +10,14 @@ export CARGO_TARGET_DIR ?= $(QUADZEN_CACHE)/target
 # One cargo profile (release) for binaries, tests and benches, so dependencies build once.
 CARGO ?= cargo
 BIN := $(CARGO_TARGET_DIR)/release/quadzen
+# The Python venv (numpy, gymnasium, eclipse-zenoh; torch and SB3 for the `train` extra).
+PYTHON ?= python3
+VENV := $(QUADZEN_CACHE)/venv
+VPY := $(VENV)/bin/python
+# The client and the end-to-end tests use this build of the server.
+export QUADZEN_SERVER ?= $(BIN)
 
-.PHONY: all build demo test lint rust-test bench fmt clean-cache
+.PHONY: all build demo test lint rust-test py-env py-lint py-test bench fmt clean-cache
 
 all: build
 
@@ -25,7 +31,7 @@ demo: build
 	@echo "== Speed ramp on the circle, 0 to 5 m/s in 30 s (P Fig. 6) =="
 	$(BIN) eval --scenario circle_ramp
 
-test: lint rust-test
+test: lint rust-test py-lint py-test
 
 lint:
 	$(CARGO) fmt --all --check
@@ -33,6 +39,23 @@ lint:
 
 rust-test:
 	$(CARGO) test --release --locked --workspace
+
+$(VPY):
+	$(PYTHON) -m venv "$(VENV)"
+	$(VPY) -m pip install -q --upgrade pip setuptools wheel
+
+# Re-run every time: CI clones afresh, and the editable install must point at this clone.
+# With the dependencies already in the cached venv this takes seconds.
+py-env: $(VPY)
+	$(VPY) -m pip install -q --no-build-isolation -e "client_py[test,train]"
+
+py-lint: py-env
+	cd client_py && $(VENV)/bin/ruff check . ../tests
+	cd client_py && $(VENV)/bin/ruff format --check . ../tests
+	cd client_py && $(VENV)/bin/mypy quadzen
+
+py-test: build py-env
+	$(VPY) -m pytest -q -p no:cacheprovider client_py/tests tests
 
 bench:
 	$(CARGO) bench --locked -p quadzen-sim --bench control_step

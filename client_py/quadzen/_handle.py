@@ -85,15 +85,20 @@ class EnvHandle:
         self.obs_len = self.spec.observation.shape[0]
         self._actions = np.zeros((num_envs, 4), dtype=np.float32)
 
-    def reset(self, seeds: Sequence[int] | None = None, mask: npt.ArrayLike | None = None) -> _wire.BatchReply:
+    def reset(
+        self, seeds: Sequence[int] | None = None, mask: npt.ArrayLike | None = None
+    ) -> _wire.BatchReply:
         payload = _wire.encode_reset(self.spec.handle, None if seeds is None else list(seeds), mask)
         return _wire.decode_batch_reply(self.connection.request("reset", payload))
 
     def step(self, actions: npt.ArrayLike) -> _wire.BatchReply:
         a = np.asarray(actions)
-        if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)) and not (self.num_envs == 1 and a.shape == (4,)):
+        if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)) and not (
+            self.num_envs == 1 and a.shape == (4,)
+        ):
             raise ValueError(
-                f"action shape {a.shape} does not fit {self.num_envs} envs x 4 (expected {(self.num_envs, 4)})"
+                f"action shape {a.shape} does not fit {self.num_envs} envs x 4 "
+                f"(expected {(self.num_envs, 4)})"
             )
         if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
             raise TypeError(f"actions must be real numbers, got dtype {a.dtype}")
@@ -102,7 +107,9 @@ class EnvHandle:
         else:
             np.copyto(self._actions.reshape(a.shape), a, casting="unsafe")
             flat = self._actions
-        return _wire.decode_batch_reply(self.connection.request("step", _wire.encode_step(self.spec.handle, flat)))
+        return _wire.decode_batch_reply(
+            self.connection.request("step", _wire.encode_step(self.spec.handle, flat))
+        )
 
     def close(self) -> None:
         """Frees the envs on the server; harmless to call again."""

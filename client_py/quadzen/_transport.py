@@ -4,6 +4,7 @@ token, and the embedded server that is started when none answers."""
 from __future__ import annotations
 
 import atexit
+import contextlib
 import json
 import os
 import shutil
@@ -20,7 +21,8 @@ import zenoh
 from quadzen import _wire
 from quadzen.errors import QuadzenError, ServerUnavailable, from_code
 
-DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+#: Where envs look for a server; ``$QUADZEN_ENDPOINT`` changes it.
+DEFAULT_ENDPOINT = os.environ.get("QUADZEN_ENDPOINT", "tcp/127.0.0.1:7447")
 DEFAULT_SERVER_ID = "local"
 OPERATIONS = ("hello", "make", "reset", "step", "close")
 
@@ -34,7 +36,11 @@ def find_server_binary() -> str | None:
     if on_path:
         return on_path
     repo = Path(__file__).resolve().parents[2]
-    targets = [os.environ.get("CARGO_TARGET_DIR"), str(Path.home() / ".cache/quadzen/target"), str(repo / "target")]
+    targets = [
+        os.environ.get("CARGO_TARGET_DIR"),
+        str(Path.home() / ".cache/quadzen/target"),
+        str(repo / "target"),
+    ]
     for t in targets:
         if t:
             candidate = Path(t) / "release" / "quadzen"
@@ -89,7 +95,7 @@ class Connection:
             )
             for op in OPERATIONS
         }
-        self.hello = _wire.decode_hello_reply(self.request("hello", _wire.encode_hello()))
+        self.hello = self.server_hello()
         weakref.finalize(self, Connection._finalize, self._session, self._process)
 
     # -- session and embedded server ------------------------------------------------------
@@ -123,11 +129,24 @@ class Connection:
                 code = self._process.poll()
                 if code is not None:
                     err = self._process.stderr.read().decode(errors="replace") if self._process.stderr else ""
-                    raise ServerUnavailable(f"the embedded server {binary} exited with {code}: {err.strip()}") from None
+                    raise ServerUnavailable(
+                        f"the embedded server {binary} exited with {code}: {err.strip()}"
+                    ) from None
                 if time.monotonic() > deadline:
                     self._process.terminate()
-                    raise ServerUnavailable(f"started {binary} but it did not listen on {self.endpoint}: {e}") from None
+                    raise ServerUnavailable(
+                        f"started {binary} but it did not listen on {self.endpoint}: {e}"
+                    ) from None
                 time.sleep(0.05)
+
+    def __copy__(self) -> Connection:
+        return self
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> Connection:
+        # A connection is a shared resource, like a file handle: gymnasium.make deep-copies
+        # its kwargs when re-making an env from its spec, and the copy must reach the same
+        # server.
+        return self
 
     @property
     def embedded(self) -> bool:
@@ -136,10 +155,8 @@ class Connection:
 
     @staticmethod
     def _finalize(session: Any, process: subprocess.Popen[bytes] | None) -> None:
-        try:
+        with contextlib.suppress(Exception):
             session.close()
-        except Exception:
-            pass
         if process is not None and process.poll() is None:
             process.terminate()
             try:
@@ -156,6 +173,10 @@ class Connection:
         Connection._finalize(self._session, self._process)
 
     # -- requests -------------------------------------------------------------------------
+
+    def server_hello(self) -> _wire.HelloReply:
+        """The server's versions, capabilities, scenarios and live env counts."""
+        return _wire.decode_hello_reply(self.request("hello", _wire.encode_hello()))
 
     def request(self, op: str, payload: bytes) -> bytes:
         """One query; returns the reply bytes or raises the server's typed error."""

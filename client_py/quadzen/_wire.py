@@ -147,6 +147,8 @@ class HelloReply:
     server_version: str
     capabilities: list[str]
     scenarios: list[str]
+    live_handles: int
+    live_envs: int
 
 
 @dataclass(frozen=True)
@@ -204,7 +206,7 @@ class ErrorReply:
 
 def decode_hello_reply(buf: bytes) -> HelloReply:
     r = _Reader(buf)
-    out = HelloReply(r.u32(), r.string(), r.strings(), r.strings())
+    out = HelloReply(r.u32(), r.string(), r.strings(), r.strings(), r.u64(), r.u64())
     r.done("hello reply")
     return out
 

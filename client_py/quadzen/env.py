@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -59,7 +59,7 @@ class TrackEnv(gym.Env[ObsType, ActType]):
     | 15-17 | ``w_x..z``: estimated body rates | rad/s |
     | 18-26 | ``ref_<h>s_x..z``: p_ref(t + h) - p for each horizon h (world) | m |
     | 27-30 | ``last_action_0..3`` | - |
-    | 31-34 | ``nominal_c_cmd``, ``nominal_w_x..z``: the baseline's command (residual mode only) | m/s^2, rad/s |
+    | 31-34 | ``nominal_c_cmd``, ``nominal_w_x..z``: baseline command (residual only) | m/s^2, rad/s |
 
     ## Rewards
 
@@ -134,8 +134,8 @@ class TrackEnv(gym.Env[ObsType, ActType]):
             timeout=timeout,
         )
         spec = self._handle.spec
-        self.observation_space = box_from_spec(spec.observation)
-        self.action_space = box_from_spec(spec.action)
+        self.observation_space = cast("spaces.Space[ObsType]", box_from_spec(spec.observation))
+        self.action_space = cast("spaces.Space[ActType]", box_from_spec(spec.action))
         self.observation_names: list[str] = spec.observation.names
         self.privileged_names: list[str] = spec.privileged_names
         self.control_dt: float = spec.control_dt
@@ -144,9 +144,16 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         self.render_mode = None
 
     def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
-        return {"t": float(r.t[0]), "e_p": float(r.e_p[0]), "crash": int(r.crash[0]), "privileged": r.privileged}
+        return {
+            "t": float(r.t[0]),
+            "e_p": float(r.e_p[0]),
+            "crash": int(r.crash[0]),
+            "privileged": r.privileged,
+        }
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[ObsType, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[ObsType, dict[str, Any]]:
         super().reset(seed=seed)
         if seed is None and not hasattr(self, "_seeded"):
             # Gymnasium leaves the first unseeded reset to the env: draw from its own RNG so

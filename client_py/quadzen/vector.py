@@ -23,7 +23,7 @@ _MODES = {
 }
 
 
-class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]):
+class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[Any]]):
     """N tracking envs stepped together on the server (see ``quadzen.env.TrackEnv`` for the
     observation, action, reward and episode end of each).
 
@@ -80,7 +80,11 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         self.privileged_names: list[str] = spec.privileged_names
         self.control_dt: float = spec.control_dt
         self.max_episode_steps: int = spec.max_episode_steps
-        self.metadata = {"autoreset_mode": mode, "render_modes": [], "render_fps": round(1.0 / spec.control_dt)}
+        self.metadata = {
+            "autoreset_mode": mode,
+            "render_modes": [],
+            "render_fps": round(1.0 / spec.control_dt),
+        }
         self.render_mode = None
         self._all = np.ones(num_envs, dtype=bool)
 
@@ -102,7 +106,8 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     def reset(
         self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
-        super().reset(seed=seed)
+        # Gymnasium seeds the vector env's own RNG from an int only.
+        super().reset(seed=seed if isinstance(seed, int) else None)
         seeds: list[int] | None
         if seed is None:
             seeds = None

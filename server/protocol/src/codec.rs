@@ -22,6 +22,23 @@ pub enum DecodeError {
     /// Larger than [`MAX_MESSAGE_BYTES`].
     #[error("payload of {0} bytes exceeds the limit of {MAX_MESSAGE_BYTES} bytes")]
     TooLarge(usize),
+    /// A length inside the payload claims more than [`MAX_MESSAGE_BYTES`] (a forged or
+    /// corrupt length); nothing was allocated for it.
+    #[error("a length in the payload exceeds the limit of {MAX_MESSAGE_BYTES} bytes")]
+    DeclaredTooLarge,
+    /// The payload ends before the message does: truncated, or a length field claims more
+    /// than was sent.
+    #[error(
+        "malformed {what}: the payload of {len} bytes ends {missing} bytes early (truncated, or a length field claims more than was sent)"
+    )]
+    Truncated {
+        /// The expected message type.
+        what: &'static str,
+        /// Bytes received.
+        len: usize,
+        /// Bytes missing at the point decoding stopped.
+        missing: usize,
+    },
     /// Shorter than the 4-byte version prefix.
     #[error("payload of {0} bytes is too short to hold the protocol version")]
     TooShort(usize),
@@ -63,8 +80,13 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     if bytes.len() > MAX_MESSAGE_BYTES {
         return Err(DecodeError::TooLarge(bytes.len()));
     }
-    let (msg, used) =
-        bincode::serde::decode_from_slice(bytes, config()).map_err(|source| DecodeError::Malformed { what, source })?;
+    let (msg, used) = bincode::serde::decode_from_slice(bytes, config()).map_err(|source| match source {
+        bincode::error::DecodeError::LimitExceeded => DecodeError::DeclaredTooLarge,
+        bincode::error::DecodeError::UnexpectedEnd { additional } => {
+            DecodeError::Truncated { what, len: bytes.len(), missing: additional }
+        }
+        source => DecodeError::Malformed { what, source },
+    })?;
     if used != bytes.len() {
         return Err(DecodeError::Trailing { what, extra: bytes.len() - used });
     }

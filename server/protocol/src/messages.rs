@@ -21,6 +21,10 @@ pub struct HelloReply {
     pub capabilities: Vec<String>,
     /// Built-in scenario names.
     pub scenarios: Vec<String>,
+    /// Environment handles alive on the server now.
+    pub live_handles: u64,
+    /// Environments alive on the server now, over all handles.
+    pub live_envs: u64,
 }
 
 /// `make` request: N envs of one scenario.

@@ -19,7 +19,8 @@ fn a_forged_length_cannot_force_a_huge_allocation() {
     bytes.extend_from_slice(&7u64.to_le_bytes());
     bytes.extend_from_slice(&(1u64 << 60).to_le_bytes());
     let err = decode_request::<StepRequest>(&bytes).expect_err("refused");
-    assert!(matches!(err, DecodeError::Malformed { .. }), "{err}");
+    assert!(matches!(err, DecodeError::Truncated { len: 20, .. }), "{err}");
+    assert!(err.to_string().contains("a length field claims more than was sent"), "{err}");
 }
 
 #[test]

@@ -44,6 +44,8 @@ fn golden_vectors_of_every_message() {
             server_version: "0.1.0".into(),
             capabilities: vec!["autoreset:next_step".into(), "autoreset:same_step".into()],
             scenarios: vec!["circle".into(), "lemniscate".into()],
+            live_handles: 2,
+            live_envs: 65,
         },
     );
     write(

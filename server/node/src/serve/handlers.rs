@@ -46,7 +46,7 @@ type Reply = Result<Vec<u8>, ErrorReply>;
 fn decode_err(e: DecodeError) -> ErrorReply {
     let code = match e {
         DecodeError::Version { .. } => ErrorCode::VersionMismatch,
-        DecodeError::TooLarge(_) => ErrorCode::TooLarge,
+        DecodeError::TooLarge(_) | DecodeError::DeclaredTooLarge => ErrorCode::TooLarge,
         _ => ErrorCode::Malformed,
     };
     ErrorReply::new(code, e.to_string())
@@ -91,6 +91,8 @@ impl Server {
                 .map(String::from)
                 .into(),
             scenarios: BUILTIN.iter().map(|(n, _)| n.to_string()).collect(),
+            live_handles: self.registry.len() as u64,
+            live_envs: self.registry.total_envs() as u64,
         }))
     }
 

@@ -1,0 +1,88 @@
+"""stable-baselines3 ``VecEnv`` over a ``TrackVectorEnv`` (needs the ``train`` extra).
+
+SB3 resets ended envs within the ending step and reports the last observation in
+``infos[i]["terminal_observation"]``: that is Gymnasium's SAME_STEP autoreset, which the
+server does natively, so no env is stepped twice and nothing is copied but the infos.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import numpy.typing as npt
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.vec_env import VecEnv
+
+from quadzen.vector import TrackVectorEnv
+
+
+class TrackVecEnv(VecEnv):  # type: ignore[misc]
+    """Wraps a ``TrackVectorEnv`` made with ``autoreset_mode=AutoresetMode.SAME_STEP``.
+
+    ``TrackVecEnv.make(num_envs, **kwargs)`` builds both.
+    """
+
+    def __init__(self, venv: TrackVectorEnv) -> None:
+        if venv.metadata["autoreset_mode"] != AutoresetMode.SAME_STEP:
+            raise ValueError("TrackVecEnv needs a TrackVectorEnv with autoreset_mode=AutoresetMode.SAME_STEP")
+        self.venv = venv
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._actions: npt.NDArray[np.float32] | None = None
+
+    @classmethod
+    def make(cls, num_envs: int, **kwargs: Any) -> TrackVecEnv:
+        return cls(TrackVectorEnv(num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs))
+
+    def reset(self) -> npt.NDArray[np.float32]:
+        seeds = None if all(s is None for s in self._seeds) else [int(s or 0) for s in self._seeds]
+        obs, _ = self.venv.reset(seed=seeds)
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions, dtype=np.float32)
+
+    def step_wait(
+        self,
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_], list[dict[str, Any]]]:
+        if self._actions is None:
+            raise RuntimeError("step_wait called before step_async")
+        obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+        dones = terminated | truncated
+        final_mask = info["_final_obs"]
+        final_obs = info["final_obs"]
+        infos: list[dict[str, Any]] = []
+        for i in range(self.num_envs):
+            d: dict[str, Any] = {"e_p": float(info["e_p"][i]), "crash": int(info["crash"][i])}
+            if dones[i]:
+                d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                if final_mask[i]:
+                    d["terminal_observation"] = final_obs[i]
+            infos.append(d)
+        return obs, reward, dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self.venv, attr_name)] * len(self._indices(indices))
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+        return [getattr(self.venv, method_name)(*args, **kwargs)] * len(self._indices(indices))
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: Any = None) -> list[bool]:  # type: ignore[type-arg]
+        return [False] * len(self._indices(indices))
+
+    def _indices(self, indices: Any) -> Sequence[int]:
+        if indices is None:
+            return range(self.num_envs)
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)

@@ -1,0 +1,119 @@
+"""The Python codec against the Rust side's golden vectors (``tests/vectors``): every message
+decodes field by field to the values the Rust test wrote, and requests encode to the same bytes."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import struct
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from quadzen import _wire
+
+VECTORS = Path(__file__).resolve().parents[2] / "tests" / "vectors"
+
+
+def load(name: str) -> tuple[bytes, dict[str, Any]]:
+    return (VECTORS / f"{name}.bin").read_bytes(), json.loads((VECTORS / f"{name}.json").read_text())
+
+
+def same(decoded: Any, expected: Any, path: str = "") -> None:
+    """Field-by-field equality; JSON null stands for a non-finite float."""
+    if isinstance(expected, dict):
+        for k, v in expected.items():
+            same(getattr(decoded, k), v, f"{path}.{k}")
+    elif isinstance(expected, list):
+        values = list(decoded)
+        assert len(values) == len(expected), path
+        for i, (d, e) in enumerate(zip(values, expected, strict=True)):
+            same(d, e, f"{path}[{i}]")
+    elif expected is None:
+        assert not math.isfinite(float(decoded)), path
+    elif isinstance(expected, float):
+        assert float(decoded) == pytest.approx(expected, rel=1e-7), path
+    else:
+        assert decoded == expected, path
+
+
+@pytest.mark.parametrize(
+    ("name", "decode"),
+    [
+        ("hello_reply", _wire.decode_hello_reply),
+        ("make_reply", _wire.decode_make_reply),
+        ("batch_reply", _wire.decode_batch_reply),
+        ("close_reply", _wire.decode_close_reply),
+        ("error_reply", _wire.decode_error_reply),
+    ],
+)
+def test_replies_decode_to_the_rust_values(name: str, decode: Any) -> None:
+    raw, expected = load(name)
+    decoded = decode(raw)
+    if name == "close_reply":
+        expected = {"closed": bool(expected["closed"])}
+    same(decoded, expected)
+
+
+def test_requests_encode_to_the_rust_bytes() -> None:
+    raw, _ = load("hello")
+    assert _wire.encode_hello() == raw
+
+    raw, e = load("make_request")
+    assert (
+        _wire.encode_make(
+            client_id=e["client_id"],
+            scenario=e["scenario"],
+            inline=bool(e["inline"]),
+            overrides_json=e["overrides_json"],
+            num_envs=e["num_envs"],
+            seed=e["seed"],
+            autoreset=e["autoreset"],
+        )
+        == raw
+    )
+
+    raw, e = load("reset_request")
+    assert _wire.encode_reset(e["handle"], e["seeds"], np.array(e["mask"], dtype=bool)) == raw
+
+    raw, e = load("step_request")
+    assert _wire.encode_step(e["handle"], np.array(e["actions"], dtype=np.float32)) == raw
+
+    raw, e = load("close_request")
+    assert _wire.encode_close(e["handle"]) == raw
+
+
+def test_batch_reply_arrays_are_views_not_copies() -> None:
+    raw, _ = load("batch_reply")
+    r = _wire.decode_batch_reply(raw)
+    assert r.obs.base is not None and not r.obs.flags.writeable
+    assert r.obs.dtype == np.dtype("<f4")
+
+
+@given(
+    handle=st.integers(0, 2**64 - 1),
+    actions=st.lists(st.floats(width=32, allow_nan=False), max_size=64),
+)
+def test_step_requests_put_actions_at_byte_20(handle: int, actions: list[float]) -> None:
+    a = np.array(actions, dtype=np.float32)
+    raw = _wire.encode_step(handle, a)
+    assert struct.unpack_from("<IQQ", raw) == (_wire.PROTOCOL_VERSION, handle, len(actions))
+    np.testing.assert_array_equal(np.frombuffer(raw, "<f4", offset=20), a)
+
+
+@given(st.binary(max_size=200))
+def test_arbitrary_bytes_never_crash_the_decoder(raw: bytes) -> None:
+    for decode in (_wire.decode_batch_reply, _wire.decode_make_reply, _wire.decode_hello_reply):
+        with contextlib.suppress(_wire.WireError, UnicodeDecodeError, ValueError):
+            decode(raw)
+
+
+def test_truncated_reply_names_the_position() -> None:
+    raw, _ = load("batch_reply")
+    with pytest.raises(_wire.WireError, match="payload ends"):
+        _wire.decode_batch_reply(raw[:-3])

@@ -1,0 +1,154 @@
+"""The Gymnasium API against the real server: checkers, determinism, vector env and autoreset."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import quadzen
+from quadzen.env import TrackEnv
+from quadzen.vector import TrackVectorEnv
+
+# A short episode so autoreset comes quickly: 0.2 s at 55 Hz is 11 steps.
+SHORT_TOML = """
+name = "short"
+[run]
+duration = 0.2
+[trajectory]
+kind = "circle"
+radius = 1.8
+speed = 4.0
+"""
+
+
+def test_gymnasium_check_env_passes_on_the_single_env(conn: quadzen.Connection) -> None:
+    env = gymnasium.make("quadzen/Track-v0", scenario="circle", connection=conn)
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_spaces_are_float32_boxes_with_named_parts(conn: quadzen.Connection) -> None:
+    env = TrackEnv("circle", connection=conn)
+    assert env.observation_space.dtype == np.float32
+    assert env.action_space.shape == (4,)
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    assert len(env.observation_names) == env.observation_space.shape[0]
+    assert env.observation_names[:3] == ["pos_err_x", "pos_err_y", "pos_err_z"]
+    assert env.observation_names[-4:] == ["nominal_c_cmd", "nominal_w_x", "nominal_w_y", "nominal_w_z"]
+    obs, info = env.reset(seed=1)
+    assert obs.dtype == np.float32 and obs.shape == env.observation_space.shape
+    assert info["privileged"].shape == (len(env.privileged_names),)
+    env.close()
+
+
+def trajectory(conn: quadzen.Connection, seed: int) -> np.ndarray:
+    env = TrackEnv("train_random", connection=conn)
+    obs, _ = env.reset(seed=seed)
+    rows = [obs.copy()]
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        obs, *_ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        rows.append(obs.copy())
+    env.close()
+    return np.stack(rows)
+
+
+def test_same_seed_and_actions_give_identical_trajectories(conn: quadzen.Connection) -> None:
+    a, b, c = trajectory(conn, 5), trajectory(conn, 5), trajectory(conn, 6)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_make_vec_gives_the_native_vector_env(conn: quadzen.Connection) -> None:
+    envs = gymnasium.make_vec(
+        "quadzen/Track-v0", num_envs=5, vectorization_mode="vector_entry_point", connection=conn
+    )
+    assert isinstance(envs, TrackVectorEnv)
+    assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs, info = envs.reset(seed=3)
+    assert obs.shape == (5, envs.single_observation_space.shape[0]) and obs.dtype == np.float32
+    obs, reward, term, trunc, info = envs.step(envs.action_space.sample())
+    assert reward.shape == (5,) and reward.dtype == np.float32
+    assert term.dtype == np.bool_ and trunc.dtype == np.bool_
+    assert info["privileged"].shape == (5, len(envs.privileged_names)) and info["_e_p"].all()
+    assert envs.observation_space.shape == (5, *envs.single_observation_space.shape)
+    envs.close()
+
+
+def test_vector_env_seeds_env_i_with_seed_plus_i(conn: quadzen.Connection) -> None:
+    envs = TrackVectorEnv(3, "train_random", connection=conn)
+    obs, info = envs.reset(seed=10)
+    single = TrackVectorEnv(1, "train_random", connection=conn)
+    obs1, info1 = single.reset(seed=12)
+    np.testing.assert_array_equal(obs[2], obs1[0])
+    np.testing.assert_array_equal(info["privileged"][2], info1["privileged"][0])
+    envs.close()
+    single.close()
+
+
+def test_next_step_autoreset(conn: quadzen.Connection) -> None:
+    envs = TrackVectorEnv(2, SHORT_TOML, connection=conn)
+    envs.reset(seed=0)
+    zeros = np.zeros((2, 4), np.float32)
+    for _ in range(10):
+        _, _, term, trunc, _ = envs.step(zeros)
+        assert not (term | trunc).any()
+    _, _, term, trunc, info = envs.step(zeros)
+    assert trunc.all() and not term.any()
+    _, reward, term, trunc, info = envs.step(zeros)
+    assert not (term | trunc).any() and np.all(reward == 0) and np.all(info["t"] == 0)
+    envs.close()
+
+
+def test_same_step_autoreset_puts_the_last_observation_in_info(conn: quadzen.Connection) -> None:
+    envs = TrackVectorEnv(2, SHORT_TOML, connection=conn, autoreset_mode=AutoresetMode.SAME_STEP)
+    assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    envs.reset(seed=0)
+    zeros = np.zeros((2, 4), np.float32)
+    for _ in range(10):
+        _, _, _, _, info = envs.step(zeros)
+        assert not info["_final_obs"].any()
+    obs, _, _, trunc, info = envs.step(zeros)
+    assert trunc.all() and info["_final_obs"].all()
+    assert np.all(info["t"] == 0), "obs and info already belong to the new episode"
+    assert not np.array_equal(info["final_obs"], obs)
+    envs.close()
+
+
+def test_disabled_autoreset_needs_a_masked_reset(conn: quadzen.Connection) -> None:
+    envs = TrackVectorEnv(2, SHORT_TOML, connection=conn, autoreset_mode=AutoresetMode.DISABLED)
+    envs.reset(seed=0)
+    zeros = np.zeros((2, 4), np.float32)
+    for _ in range(11):
+        envs.step(zeros)
+    with pytest.raises(quadzen.NeedsReset, match="reset it"):
+        envs.step(zeros)
+    _, info = envs.reset(options={"reset_mask": np.array([True, True])})
+    assert np.all(info["t"] == 0)
+    envs.step(zeros)
+    envs.close()
+
+
+def test_zero_residual_flies_the_baseline(conn: quadzen.Connection) -> None:
+    residual = TrackEnv("circle", connection=conn)
+    baseline = TrackEnv("circle", connection=conn, action_mode="none")
+    residual.reset(seed=0)
+    baseline.reset(seed=0)
+    for _ in range(100):
+        _, _, _, _, ir = residual.step(np.zeros(4, np.float32))
+        _, _, _, _, ib = baseline.step(np.ones(4, np.float32))
+        assert ir["e_p"] == ib["e_p"]
+    residual.close()
+    baseline.close()
+
+
+def test_close_frees_the_server_side_and_twice_is_harmless(conn: quadzen.Connection) -> None:
+    before = conn.server_hello().live_envs
+    envs = TrackVectorEnv(7, connection=conn)
+    assert conn.server_hello().live_envs == before + 7
+    envs.close()
+    envs.close()
+    assert conn.server_hello().live_envs == before
