@@ -5,6 +5,7 @@ Both ``TrackEnv`` and ``TrackVectorEnv`` are thin layers over this class."""
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -56,6 +57,8 @@ class EnvHandle:
         endpoint: str | None,
         server_id: str,
         timeout: float,
+        viewer: str = "",
+        view_envs: Sequence[int] = (),
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -76,11 +79,15 @@ class EnvHandle:
                 num_envs=num_envs,
                 seed=0 if seed is None else int(seed),
                 autoreset=AUTORESET_CODES[autoreset],
+                viewer=viewer,
+                view_envs=[int(i) for i in view_envs],
             )
             self.spec = _wire.decode_make_reply(self.connection.request("make", payload))
         except BaseException:
             self._release()
             raise
+        if self.spec.viewer_status:
+            warnings.warn(self.spec.viewer_status, stacklevel=3)
         self.num_envs = num_envs
         self.obs_len = self.spec.observation.shape[0]
         self._actions = np.zeros((num_envs, 4), dtype=np.float32)

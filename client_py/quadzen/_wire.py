@@ -103,7 +103,10 @@ def encode_make(
     num_envs: int,
     seed: int,
     autoreset: int,
+    viewer: str = "",
+    view_envs: list[int] | None = None,
 ) -> bytes:
+    envs = np.asarray(view_envs or [], dtype="<u4")
     return b"".join(
         [
             struct.pack("<I", PROTOCOL_VERSION),
@@ -112,6 +115,9 @@ def encode_make(
             struct.pack("<B", 1 if inline else 0),
             _str(overrides_json),
             struct.pack("<IQB", num_envs, seed, autoreset),
+            _str(viewer),
+            struct.pack("<Q", envs.size),
+            envs.tobytes(),
         ]
     )
 
@@ -172,6 +178,7 @@ class MakeReply:
     scenario_name: str
     action_mode: str
     autoreset: int
+    viewer_status: str
 
 
 @dataclass(frozen=True)
@@ -228,6 +235,7 @@ def decode_make_reply(buf: bytes) -> MakeReply:
         scenario_name=r.string(),
         action_mode=r.string(),
         autoreset=r.u8(),
+        viewer_status=r.string(),
     )
     r.done("make reply")
     return out

@@ -14,6 +14,7 @@ from gymnasium import spaces
 from quadzen import _wire
 from quadzen._handle import EnvHandle
 from quadzen._transport import DEFAULT_SERVER_ID, Connection
+from quadzen._viewer import viewer_sink
 
 ObsType = npt.NDArray[np.float32]
 ActType = npt.NDArray[np.float32]
@@ -86,7 +87,8 @@ class TrackEnv(gym.Env[ObsType, ActType]):
 
     ```python
     gymnasium.make("quadzen/Track-v0", scenario="circle", overrides=None, action_mode=None,
-                   seed=None, endpoint=None, connection=None, server_id="local", timeout=10.0)
+                   seed=None, endpoint=None, connection=None, server_id="local", timeout=10.0,
+                   render_mode=None, rerun=None)
     ```
 
     - ``scenario``: a built-in name (``circle``, ``lemniscate``, ``circle_ramp``,
@@ -98,13 +100,16 @@ class TrackEnv(gym.Env[ObsType, ActType]):
       repository's build) if none answers; it stops when the last env using it closes.
     - ``connection``: a ``quadzen.connect(...)`` connection to share.
     - ``timeout``: seconds before a silent server raises ``ServerUnavailable``.
+    - ``render_mode="human"``: the server streams the flight to a rerun viewer on this machine,
+      started if none is running (rerun-sdk 0.36.3 ships it). ``rerun="save:flight.rrd"``
+      saves instead; ``"connect:URL"`` streams to another viewer. See ``docs/viewer.md``.
 
     ## Version History
 
     - v0: initial version.
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012
+    metadata: dict[str, Any] = {"render_modes": ["human"]}  # noqa: RUF012
 
     def __init__(
         self,
@@ -118,10 +123,10 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         server_id: str = DEFAULT_SERVER_ID,
         timeout: float = 10.0,
         render_mode: str | None = None,
+        rerun: str | None = None,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported yet")
         self._handle = EnvHandle(
+            viewer=viewer_sink(render_mode, rerun),
             num_envs=1,
             scenario=scenario,
             overrides=overrides,
@@ -140,8 +145,8 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         self.privileged_names: list[str] = spec.privileged_names
         self.control_dt: float = spec.control_dt
         self.max_episode_steps: int = spec.max_episode_steps
-        self.metadata = {"render_modes": [], "render_fps": round(1.0 / spec.control_dt)}
-        self.render_mode = None
+        self.metadata = {"render_modes": ["human"], "render_fps": round(1.0 / spec.control_dt)}
+        self.render_mode = render_mode
 
     def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
         return {
@@ -166,6 +171,9 @@ class TrackEnv(gym.Env[ObsType, ActType]):
     def step(self, action: ActType) -> tuple[ObsType, float, bool, bool, dict[str, Any]]:
         r = self._handle.step(action)
         return r.obs, float(r.reward[0]), bool(r.terminated[0]), bool(r.truncated[0]), self._info(r)
+
+    def render(self) -> None:
+        """Nothing to do: with ``render_mode="human"`` the server streams every step to rerun."""
 
     def close(self) -> None:
         self._handle.close()

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +14,7 @@ from gymnasium.vector.utils import batch_space
 from quadzen import _wire
 from quadzen._handle import EnvHandle
 from quadzen._transport import DEFAULT_SERVER_ID, Connection
+from quadzen._viewer import viewer_sink
 from quadzen.env import box_from_spec
 
 _MODES = {
@@ -38,6 +39,9 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     ``info`` holds arrays with one row per env: ``t``, ``e_p``, ``crash`` and ``privileged``
     (N x P, names in ``privileged_names``), each with its ``_name`` mask as Gymnasium expects.
     Returned arrays are read-only views of the server's reply (no copies).
+
+    Viewing: ``render_mode="human"`` or ``rerun="save:PATH.rrd"`` as for the single env; the
+    server logs the envs in ``render_envs`` (the first by default).
     """
 
     def __init__(
@@ -54,9 +58,9 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         server_id: str = DEFAULT_SERVER_ID,
         timeout: float = 10.0,
         render_mode: str | None = None,
+        rerun: str | None = None,
+        render_envs: Sequence[int] = (0,),
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported yet")
         mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         self._handle = EnvHandle(
             num_envs=num_envs,
@@ -69,6 +73,8 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             endpoint=endpoint,
             server_id=server_id,
             timeout=timeout,
+            viewer=viewer_sink(render_mode, rerun),
+            view_envs=render_envs,
         )
         spec = self._handle.spec
         self.num_envs = num_envs
@@ -82,10 +88,10 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         self.max_episode_steps: int = spec.max_episode_steps
         self.metadata = {
             "autoreset_mode": mode,
-            "render_modes": [],
+            "render_modes": ["human"],
             "render_fps": round(1.0 / spec.control_dt),
         }
-        self.render_mode = None
+        self.render_mode = render_mode
         self._all = np.ones(num_envs, dtype=bool)
 
     def _info(self, r: _wire.BatchReply) -> dict[str, Any]:

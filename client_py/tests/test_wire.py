@@ -74,6 +74,8 @@ def test_requests_encode_to_the_rust_bytes() -> None:
             num_envs=e["num_envs"],
             seed=e["seed"],
             autoreset=e["autoreset"],
+            viewer=e["viewer"],
+            view_envs=e["view_envs"],
         )
         == raw
     )

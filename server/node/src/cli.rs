@@ -68,6 +68,17 @@ pub struct FlyArgs {
     /// Print the result as JSON.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub viewer: ViewerArgs,
+}
+
+/// Viewing in rerun.
+#[derive(Debug, Args)]
+pub struct ViewerArgs {
+    /// View the flight in rerun: `spawn` (start a viewer), `connect[=URL]` (a running one,
+    /// default rerun+http://127.0.0.1:9876/proxy) or `save=PATH.rrd`.
+    #[arg(long, value_name = "SINK")]
+    pub rerun: Option<crate::viz::Sink>,
 }
 
 #[derive(Debug, Args)]
@@ -78,6 +89,8 @@ pub struct EvalArgs {
     /// Print the table as JSON.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub viewer: ViewerArgs,
 }
 
 /// Parses `dx,dy,dz,kh`.

@@ -7,6 +7,7 @@ use quadzen_sim::{DragCoefficients, FlightReport, Scenario};
 use crate::cli::EvalArgs;
 use crate::fly::{SpeedBins, is_ramp};
 use crate::scenarios;
+use crate::viz;
 
 /// The three conditions of Table I.
 pub const CONDITIONS: [(&str, Option<DragCoefficients>); 3] = [
@@ -30,31 +31,75 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     };
     let scenarios: Vec<Scenario> = names.iter().map(|n| scenarios::load(n)).collect::<Result<_>>()?;
 
+    let recording = match &args.viewer.rerun {
+        Some(sink) => viz::open(sink, "quadzen eval")?,
+        None => None,
+    };
+    if let Some(rec) = &recording {
+        let names: Vec<String> = scenarios.iter().map(|s| s.name.clone()).collect();
+        for s in &scenarios {
+            viz::log_scene(rec, &s.name, &s.reference, s.warmup + s.duration)?;
+        }
+        viz::send_blueprint(rec, &names)?;
+    }
     let jobs: Vec<(&Scenario, &'static str, Option<DragCoefficients>)> =
         scenarios.iter().flat_map(|s| CONDITIONS.iter().map(move |(c, d)| (s, *c, *d))).collect();
     // Independent flights: one thread each.
     let rows: Vec<Row> = std::thread::scope(|scope| {
         let handles: Vec<_> = jobs
             .iter()
-            .map(|(s, condition, drag)| {
-                scope.spawn(move || {
+            .enumerate()
+            .map(|(k, (s, condition, drag))| {
+                let recording = recording.clone();
+                scope.spawn(move || -> Result<Row> {
                     let mut s = (*s).clone();
                     match drag {
                         None => s.set_controller(ControllerVariant::NoDrag, None),
                         Some(d) => s.set_controller(ControllerVariant::DragAware, Some(*d)),
                     }
                     let mut bins = SpeedBins::default();
+                    // The first condition of each trajectory draws the moving reference point.
+                    let mut logger = match &recording {
+                        Some(rec) => Some(viz::FlightLogger::new(
+                            rec,
+                            &s.name,
+                            condition,
+                            viz::color_for(condition, k),
+                            &s.plant.vehicle,
+                            k % CONDITIONS.len() == 0,
+                        )?),
+                        None => None,
+                    };
+                    let mut viz_error = None;
                     let report = quadzen_sim::fly(&s, |rec, measured| {
                         if measured {
                             bins.push(rec);
                         }
+                        if let Some(l) = logger.as_mut()
+                            && viz_error.is_none()
+                            && let Err(e) = l.push(rec, 0.0)
+                        {
+                            viz_error = Some(e);
+                        }
                     });
-                    Row { trajectory: s.name.clone(), condition, report, bins }
+                    if let Some(mut l) = logger {
+                        l.flush()?;
+                    }
+                    if let Some(e) = viz_error {
+                        return Err(e);
+                    }
+                    Ok(Row { trajectory: s.name.clone(), condition, report, bins })
                 })
             })
             .collect();
-        handles.into_iter().filter_map(|h| h.join().ok()).collect()
-    });
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a flight thread panicked"))))
+            .collect::<Result<Vec<Row>>>()
+    })?;
+    if let Some(rec) = &recording {
+        rec.flush_blocking().map_err(|e| anyhow::anyhow!("rerun: flushing the recording: {e}"))?;
+    }
 
     if args.json {
         let rows: Vec<_> = rows

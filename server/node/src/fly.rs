@@ -11,6 +11,7 @@ use quadzen_sim::{FlightReport, Scenario, StepRecord};
 use crate::cli::FlyArgs;
 use crate::csv_log;
 use crate::scenarios;
+use crate::viz;
 
 pub fn run(args: &FlyArgs) -> Result<()> {
     let mut scenario = scenarios::load(&args.scenario)?;
@@ -28,7 +29,27 @@ pub fn run(args: &FlyArgs) -> Result<()> {
     };
     let mut bins = SpeedBins::default();
     let mut io_error = None;
+    let mut logger = match &args.viewer.rerun {
+        Some(sink) => match viz::open(sink, "quadzen fly")? {
+            Some(rec) => {
+                let run = run_label(&scenario);
+                viz::log_scene(&rec, &scenario.name, &scenario.reference, scenario.warmup + scenario.duration)?;
+                viz::send_blueprint(&rec, std::slice::from_ref(&scenario.name))?;
+                let color = viz::color_for(&run, 0);
+                Some(viz::FlightLogger::new(&rec, &scenario.name, &run, color, &scenario.plant.vehicle, true)?)
+            }
+            None => None,
+        },
+        None => None,
+    };
+    let mut viz_error = None;
     let report = quadzen_sim::fly(&scenario, |rec, measured| {
+        if let Some(l) = logger.as_mut()
+            && viz_error.is_none()
+            && let Err(e) = l.push(rec, 0.0)
+        {
+            viz_error = Some(e);
+        }
         if let Some((w, _)) = csv.as_mut()
             && io_error.is_none()
             && let Err(e) = csv_log::write_row(w, rec)
@@ -39,6 +60,12 @@ pub fn run(args: &FlyArgs) -> Result<()> {
             bins.push(rec);
         }
     });
+    if let Some(mut l) = logger.take() {
+        l.flush()?;
+    }
+    if let Some(e) = viz_error {
+        return Err(e);
+    }
     if let Some((mut w, path)) = csv {
         if let Some(e) = io_error {
             return Err(e).with_context(|| format!("writing {}", path.display()));
@@ -64,6 +91,14 @@ pub fn run(args: &FlyArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The run's name in the viewer: the controller variant.
+pub fn run_label(s: &Scenario) -> String {
+    match s.variant {
+        ControllerVariant::NoDrag => "no-drag".into(),
+        ControllerVariant::DragAware => "drag-aware".into(),
+    }
 }
 
 pub fn controller_label(s: &Scenario) -> String {

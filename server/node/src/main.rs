@@ -8,6 +8,7 @@ mod fly;
 mod identify;
 mod scenarios;
 mod serve;
+mod viz;
 
 use std::process::ExitCode;
 

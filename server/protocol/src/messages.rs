@@ -47,6 +47,11 @@ pub struct MakeRequest {
     pub seed: u64,
     /// 0 next-step, 1 same-step, 2 disabled.
     pub autoreset: u8,
+    /// Where the server logs the viewed envs for rerun: empty (no viewing), `spawn`,
+    /// `connect`, `connect=URL` or `save=PATH.rrd` (a path on the server's machine).
+    pub viewer: String,
+    /// Indices of the envs to view (empty with a viewer: env 0).
+    pub view_envs: Vec<u32>,
 }
 
 /// A flat float32 Box space.
@@ -87,6 +92,8 @@ pub struct MakeReply {
     pub action_mode: String,
     /// The autoreset mode, as requested.
     pub autoreset: u8,
+    /// Empty, or why the requested viewer is not receiving (the envs run regardless).
+    pub viewer_status: String,
 }
 
 /// `reset` request.

@@ -59,6 +59,8 @@ fn golden_vectors_of_every_message() {
             num_envs: 3,
             seed: 12345678901234,
             autoreset: 1,
+            viewer: "save=/tmp/flight.rrd".into(),
+            view_envs: vec![0, 2],
         },
     );
     write(
@@ -74,6 +76,7 @@ fn golden_vectors_of_every_message() {
             scenario_name: "circle".into(),
             action_mode: "residual".into(),
             autoreset: 0,
+            viewer_status: String::new(),
         },
     );
     write(

@@ -32,6 +32,8 @@ pub struct StepRecord {
     pub rotor_thrust: [f64; 4],
     /// |E_p| = |p - p_ref| at the start of the step, m (P (39)).
     pub e_p: f64,
+    /// Rotor-drag acceleration at the start of the step, world, m/s^2.
+    pub drag: Vec3,
 }
 
 /// A flight: a plant, a controller and a reference, with the crash limits.
@@ -163,6 +165,7 @@ impl Flight {
             c: self.plant.collective_thrust(),
             rotor_thrust: s.rotor_thrust,
             e_p: (s.p - flat.p).norm(),
+            drag: self.plant.drag_acceleration(),
         };
         self.plant.send(cmd);
         self.plant.advance(self.control_dt);

@@ -16,6 +16,7 @@ use quadzen_sim::env::{
 
 use super::overrides;
 use super::registry::{Handle, Registry, lock};
+use super::view;
 use crate::scenarios::BUILTIN;
 
 /// Limits that keep one client from taking the server down.
@@ -59,6 +60,12 @@ fn env_err(e: EnvError) -> ErrorReply {
         EnvError::SeedCount { .. } | EnvError::MaskLength { .. } => ErrorCode::BadReset,
     };
     ErrorReply::new(code, e.to_string())
+}
+
+/// The step has happened; a failing viewer must not cost the client its result.
+fn stop_viewing(viewers: &mut Vec<view::EnvViewer>, e: anyhow::Error) {
+    tracing::warn!("viewer failed, viewing stopped for this handle: {e:#}");
+    viewers.clear();
 }
 
 fn space(b: BoxSpace) -> SpaceSpec {
@@ -150,6 +157,12 @@ impl Server {
         let scenario =
             Scenario::from_toml(&text, &source).map_err(|e| ErrorReply::new(ErrorCode::BadScenario, e.to_string()))?;
         let scenario = Arc::new(scenario);
+        let (viewers, viewer_status) = if req.viewer.is_empty() {
+            (Vec::new(), String::new())
+        } else {
+            view::open(&req.viewer, &req.view_envs, &scenario, n)
+                .map_err(|e| ErrorReply::new(ErrorCode::Malformed, format!("{e:#}")))?
+        };
         let batch = TrackEnvBatch::new(scenario.clone(), n, req.seed, autoreset);
         let reply_tail = MakeReply {
             handle: 0,
@@ -167,12 +180,14 @@ impl Server {
             }
             .into(),
             autoreset: req.autoreset,
+            viewer_status,
         };
         let handle = self.registry.insert(Handle {
             owner: req.client_id,
             batch,
             out: BatchOutput::default(),
             last_used: Instant::now(),
+            viewers,
         });
         Ok(encode(&MakeReply { handle, ..reply_tail }))
     }
@@ -194,8 +209,13 @@ impl Server {
         self.with_handle(req.handle, |h| {
             let seeds = (!req.seeds.is_empty()).then_some(req.seeds.as_slice());
             let mask: Option<Vec<bool>> = (!req.mask.is_empty()).then(|| req.mask.iter().map(|m| *m != 0).collect());
-            let Handle { batch, out, .. } = h;
+            let Handle { batch, out, viewers, .. } = h;
             batch.reset(seeds, mask.as_deref(), out).map_err(env_err)?;
+            if !viewers.is_empty()
+                && let Err(e) = view::after_reset(viewers, out)
+            {
+                stop_viewing(viewers, e);
+            }
             Ok(batch_reply(batch, out))
         })
     }
@@ -203,8 +223,13 @@ impl Server {
     fn step(&self, payload: &[u8]) -> Reply {
         let req: StepRequest = decode_request(payload).map_err(decode_err)?;
         self.with_handle(req.handle, |h| {
-            let Handle { batch, out, .. } = h;
+            let Handle { batch, out, viewers, .. } = h;
             batch.step(&req.actions, out).map_err(env_err)?;
+            if !viewers.is_empty()
+                && let Err(e) = view::after_step(viewers, batch, out)
+            {
+                stop_viewing(viewers, e);
+            }
             Ok(batch_reply(batch, out))
         })
     }

@@ -3,6 +3,7 @@
 mod handlers;
 mod overrides;
 mod registry;
+mod view;
 mod zenoh_args;
 
 pub use handlers::{Limits, Server};

@@ -16,6 +16,8 @@ pub struct Handle {
     pub out: BatchOutput,
     /// When a request last touched the handle (for the idle lease; never sent to clients).
     pub last_used: Instant,
+    /// Loggers of the viewed envs (empty when not viewing: then viewing costs nothing).
+    pub viewers: Vec<super::view::EnvViewer>,
 }
 
 /// All handles. Each has its own lock, so clients step in parallel.

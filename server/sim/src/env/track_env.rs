@@ -8,7 +8,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::control::{ControlOutput, Estimate, RateCommand};
 use crate::env::spaces::{BoxSpace, action_space, observation_space};
 use crate::env::{ActionMode, AttitudeRepr, EnvSpec, randomize};
-use crate::flight::Flight;
+use crate::flight::{Flight, StepRecord};
 use crate::scenario::Scenario;
 
 /// Names of the privileged-truth entries in `info` (for asymmetric critics).
@@ -53,6 +53,8 @@ pub struct TrackEnv {
     steps: usize,
     max_steps: usize,
     obs_len: usize,
+    last_record: Option<StepRecord>,
+    last_reward: f32,
 }
 
 impl TrackEnv {
@@ -71,6 +73,8 @@ impl TrackEnv {
             pending: None,
             steps: 0,
             obs_len,
+            last_record: None,
+            last_reward: 0.0,
         }
     }
 
@@ -128,7 +132,7 @@ impl TrackEnv {
             None => self.flight.observe(),
         };
         let cmd = self.command(&a, &nominal.command);
-        self.flight.apply(cmd);
+        self.last_record = Some(self.flight.apply(cmd));
         self.steps += 1;
 
         let s = *self.flight.plant().state();
@@ -144,6 +148,7 @@ impl TrackEnv {
             reward -= w.crash;
         }
         self.last_action = a;
+        self.last_reward = reward as f32;
         self.observe(obs);
         StepResult {
             reward: reward as f32,
@@ -242,6 +247,18 @@ impl TrackEnv {
         ]
         .map(|x| x as f32);
         StepInfo { t: plant.time() as f32, e_p: (s.p - self.flight.reference_now().p).norm() as f32, crash, privileged }
+    }
+
+    /// The record of the last step taken (state and command at its start) and its reward;
+    /// kept across a reset so that an episode's last step can still be logged. `None` before
+    /// the first step.
+    pub fn last_step(&self) -> Option<(StepRecord, f32)> {
+        self.last_record.map(|r| (r, self.last_reward))
+    }
+
+    /// Steps taken in the current episode.
+    pub fn steps(&self) -> usize {
+        self.steps
     }
 
     /// Whether the current episode has ended (crash or end of scenario).

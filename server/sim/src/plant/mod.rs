@@ -114,6 +114,21 @@ impl Plant {
         self.rotor_cmd
     }
 
+    /// The rotor-drag acceleration acting now, world, m/s^2 (P (2), with the rotor-speed
+    /// scaling of `DragModel::RotorSpeed`).
+    pub fn drag_acceleration(&self) -> Vec3 {
+        let r = self.state.q.to_rotation_matrix().into_inner();
+        let v_air_body = r.transpose() * (self.state.v - self.wind.velocity());
+        let scale = match (self.params.actuation, self.params.drag_model) {
+            (Actuation::Rotors, DragModel::RotorSpeed) => {
+                let sqrt_hover = (self.params.vehicle.mass * GRAVITY / 4.0).sqrt();
+                self.state.rotor_thrust.iter().map(|f| f.max(0.0).sqrt()).sum::<f64>() / (4.0 * sqrt_hover)
+            }
+            _ => 1.0,
+        };
+        rigid_body::drag_acceleration(&r, &v_air_body, &self.drag, scale)
+    }
+
     /// The mass-normalised collective thrust acting now, including the k_h term, m/s^2.
     pub fn collective_thrust(&self) -> f64 {
         let r = self.state.q.to_rotation_matrix().into_inner();

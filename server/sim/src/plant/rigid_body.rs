@@ -41,6 +41,12 @@ pub(crate) enum Actuation {
     },
 }
 
+/// The rotor-drag acceleration -R D R^T v_air of P (2), with D scaled by `scale`.
+#[inline]
+pub(crate) fn drag_acceleration(r: &crate::frames::Mat3, v_air_body: &Vec3, drag: &Vec3, scale: f64) -> Vec3 {
+    -(r * (scale * drag.component_mul(v_air_body)))
+}
+
 /// d/dt of the state, P (1)–(4) with the thrust model (5).
 #[inline]
 pub(crate) fn derivative(x: &RawState, u: &Inputs<'_>) -> Derivative {
@@ -92,8 +98,7 @@ pub(crate) fn derivative(x: &RawState, u: &Inputs<'_>) -> Derivative {
     let c = c + u.kh * v_h * v_h; // P (5)
 
     // P (2): v' = -g z_W + c z_B - R D R^T v, with the airspeed.
-    let drag_body = drag_scale * u.drag.component_mul(&v_air_body);
-    let v_dot = -GRAVITY * z_world() + c * z_b - r * drag_body;
+    let v_dot = -GRAVITY * z_world() + c * z_b + drag_acceleration(&r, &v_air_body, u.drag, drag_scale);
     // P (3) as q' = q (0, w) / 2.
     let q = Quaternion::from(x.q);
     let q_dot = (q * Quaternion::from_parts(0.0, x.w)).coords * 0.5;

@@ -1,0 +1,12 @@
+//! Viewing flights in rerun: the sink options, the entity tree, the vehicle model, the
+//! per-run logger and the default blueprint. Logging is at the control rate.
+
+mod blueprint;
+pub mod entities;
+mod flight_logger;
+mod sink;
+mod vehicle_model;
+
+pub use blueprint::send as send_blueprint;
+pub use flight_logger::{FlightLogger, color_for, log_scene};
+pub use sink::{Sink, open};

@@ -1,0 +1,166 @@
+"""Flights saved to .rrd from the CLI and from the Python env, read back with rerun-sdk's own
+reader: the logged data matches the simulator's CSV log, the entity tree is the documented one,
+and an unreachable viewer is a message, not a failure."""
+
+from __future__ import annotations
+
+import csv
+import os
+import subprocess
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import rerun.experimental as rx
+
+import quadzen
+from quadzen.env import TrackEnv
+
+from conftest import BINARY
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "viewer.md"
+
+
+def read_rrd(path: Path) -> dict[str, list[pa.RecordBatch]]:
+    """Non-static record batches by entity path."""
+    out: dict[str, list[pa.RecordBatch]] = {}
+    for chunk in rx.RrdReader(path).store().stream():
+        out.setdefault(str(chunk.entity_path), []).append(chunk.to_record_batch())
+    return out
+
+
+def column(batches: list[pa.RecordBatch], suffix: str) -> np.ndarray[Any, Any]:
+    """One component column over all chunks, rows in sim_time order."""
+    rows: list[tuple[float, Any]] = []
+    for b in batches:
+        names = b.schema.names
+        time_name = next((n for n in names if n.endswith("sim_time")), None)
+        comp = next((n for n in names if n.endswith(suffix)), None)
+        if time_name is None or comp is None:
+            continue
+        times = b.column(time_name).cast(pa.int64()).to_numpy(zero_copy_only=False)
+        values = b.column(comp).to_pylist()
+        rows.extend(zip(times.tolist(), values, strict=True))
+    rows.sort(key=lambda r: r[0])
+    return np.array([np.asarray(v, dtype=np.float64).reshape(-1) for _, v in rows])
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray[Any, Any]]:
+    with path.open() as f:
+        rows = list(csv.DictReader(f))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def documented_patterns() -> list[str]:
+    text = DOC.read_text()
+    section = text.split("## Entity tree", 1)[1].split("##", 1)[0]
+    return [line.split("`")[1] for line in section.splitlines() if line.startswith("| `")]
+
+
+def matches(path: str, pattern: str, scene: str, run: str) -> bool:
+    p = pattern.replace("<scene>", scene).replace("<run>", run).lstrip("/")
+    if "{" in p:
+        head, rest = p.split("{", 1)
+        options, tail = rest.split("}", 1)
+        return any(path.lstrip("/") == f"{head}{o}{tail}" for o in options.split(","))
+    return path.lstrip("/") == p
+
+
+def test_cli_flight_saved_to_rrd_matches_its_csv_and_the_documented_tree(tmp_path: Path) -> None:
+    rrd, log = tmp_path / "flight.rrd", tmp_path / "flight.csv"
+    out = subprocess.run(
+        [str(BINARY), "fly", "--scenario", "circle", "--csv", str(log), "--rerun", f"save={rrd}"],
+        capture_output=True,
+        timeout=120,
+        check=True,
+    )
+    assert b"E_a" in out.stdout
+    data, table = read_rrd(rrd), read_csv(log)
+    vehicle = data["/world/circle/drag-aware/vehicle"]
+    p = column(vehicle, "translation")
+    assert p.shape == (len(table["t"]), 3)
+    np.testing.assert_allclose(
+        p, np.stack([table["px"], table["py"], table["pz"]], axis=1), rtol=0, atol=1e-5
+    )
+    e_p = column(data["/plots/circle/error/drag-aware/norm"], "scalars")[:, 0]
+    np.testing.assert_allclose(e_p, table["e_p"], rtol=1e-12, atol=0)
+    e_x = column(data["/plots/circle/error/drag-aware/x"], "scalars")[:, 0]
+    np.testing.assert_allclose(e_x, table["px"] - table["px_ref"], rtol=1e-9, atol=1e-12)
+
+    patterns = documented_patterns()
+    assert patterns, "docs/viewer.md lists the entity tree"
+    for path in data:
+        if path.startswith("/__"):
+            continue
+        assert any(matches(path, pat, "circle", "drag-aware") for pat in patterns), (
+            f"{path} is not documented"
+        )
+    for pat in patterns:
+        expanded = [pat.replace("<scene>", "circle").replace("<run>", "drag-aware")]
+        if "{" in expanded[0]:
+            head, rest = expanded[0].split("{", 1)
+            options, tail = rest.split("}", 1)
+            expanded = [f"{head}{o}{tail}" for o in options.split(",")]
+        for e in expanded:
+            assert "/" + e.lstrip("/") in data, f"documented {e} was not logged"
+
+
+def test_python_env_saved_to_rrd_matches_the_cli_flight(conn: quadzen.Connection, tmp_path: Path) -> None:
+    rrd, log = tmp_path / "env.rrd", tmp_path / "cli.csv"
+    subprocess.run(
+        [str(BINARY), "fly", "--scenario", "circle", "--csv", str(log)], capture_output=True, check=True
+    )
+    env = TrackEnv("circle", connection=conn, rerun=f"save:{rrd}")
+    env.reset(seed=0)
+    steps = 200
+    for _ in range(steps):
+        env.step(np.zeros(4, np.float32))
+    env.close()
+    table = read_csv(log)
+    data = read_rrd(rrd)
+    p = column(data["/world/circle/env0/vehicle"], "translation")
+    assert p.shape == (steps, 3)
+    np.testing.assert_allclose(
+        p, np.stack([table["px"], table["py"], table["pz"]], axis=1)[:steps], rtol=0, atol=1e-5
+    )
+    reward = column(data["/plots/circle/reward/env0/reward"], "scalars")[:, 0]
+    assert np.all(reward < 0) and reward.shape == (steps,)
+
+
+def test_cli_with_no_viewer_says_so_and_still_flies() -> None:
+    out = subprocess.run(
+        [str(BINARY), "fly", "--scenario", "hover", "--rerun", "connect=rerun+http://127.0.0.1:9/proxy"],
+        capture_output=True,
+        timeout=60,
+        check=False,
+    )
+    assert out.returncode == 0, out.stderr.decode()
+    assert b"no rerun viewer answers" in out.stderr
+    assert b"E_a" in out.stdout
+
+
+def test_cli_spawn_without_a_viewer_binary_says_so_and_still_flies() -> None:
+    env = dict(os.environ, PATH="/usr/bin:/bin")
+    out = subprocess.run(
+        [str(BINARY), "fly", "--scenario", "hover", "--rerun", "spawn"],
+        capture_output=True,
+        timeout=60,
+        check=False,
+        env=env,
+    )
+    assert out.returncode == 0, out.stderr.decode()
+    assert b"could not start a rerun viewer" in out.stderr
+    assert b"E_a" in out.stdout
+
+
+def test_python_env_with_no_viewer_warns_and_still_steps(conn: quadzen.Connection) -> None:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = TrackEnv("hover", connection=conn, rerun="connect:rerun+http://127.0.0.1:9/proxy")
+    assert any("no rerun viewer reachable" in str(w.message) for w in caught)
+    env.reset(seed=0)
+    _, _, term, _, _ = env.step(np.zeros(4, np.float32))
+    assert not term
+    env.close()
