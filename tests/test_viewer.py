@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import subprocess
 import warnings
 from pathlib import Path
@@ -59,13 +60,13 @@ def documented_patterns() -> list[str]:
     return [line.split("`")[1] for line in section.splitlines() if line.startswith("| `")]
 
 
-def matches(path: str, pattern: str, scene: str, run: str) -> bool:
-    p = pattern.replace("<scene>", scene).replace("<run>", run).lstrip("/")
-    if "{" in p:
-        head, rest = p.split("{", 1)
-        options, tail = rest.split("}", 1)
-        return any(path.lstrip("/") == f"{head}{o}{tail}" for o in options.split(","))
-    return path.lstrip("/") == p
+def pattern_regex(pattern: str, scene: str, run: str) -> re.Pattern[str]:
+    """A documented entity pattern as a regex: `<scene>`, `<run>` filled in, `<k>` any number,
+    `{a,b}` any of the options."""
+    p = re.escape(pattern.replace("<scene>", scene).replace("<run>", run).lstrip("/"))
+    p = p.replace(re.escape("<k>"), r"\d+")
+    p = re.sub(r"\\\{([^}]*)\\\}", lambda m: "(" + m.group(1).replace(",", "|") + ")", p)
+    return re.compile(f"/?{p}")
 
 
 def test_cli_flight_saved_to_rrd_matches_its_csv_and_the_documented_tree(tmp_path: Path) -> None:
@@ -89,22 +90,13 @@ def test_cli_flight_saved_to_rrd_matches_its_csv_and_the_documented_tree(tmp_pat
     e_x = column(data["/plots/circle/error/drag-aware/x"], "scalars")[:, 0]
     np.testing.assert_allclose(e_x, table["px"] - table["px_ref"], rtol=1e-9, atol=1e-12)
 
-    patterns = documented_patterns()
-    assert patterns, "docs/viewer.md lists the entity tree"
-    for path in data:
-        if path.startswith("/__"):
-            continue
-        assert any(matches(path, pat, "circle", "drag-aware") for pat in patterns), (
-            f"{path} is not documented"
-        )
-    for pat in patterns:
-        expanded = [pat.replace("<scene>", "circle").replace("<run>", "drag-aware")]
-        if "{" in expanded[0]:
-            head, rest = expanded[0].split("{", 1)
-            options, tail = rest.split("}", 1)
-            expanded = [f"{head}{o}{tail}" for o in options.split(",")]
-        for e in expanded:
-            assert "/" + e.lstrip("/") in data, f"documented {e} was not logged"
+    regexes = [pattern_regex(p, "circle", "drag-aware") for p in documented_patterns()]
+    assert len(regexes) >= 15, "docs/viewer.md lists the entity tree"
+    logged = [p for p in data if not p.startswith("/__")]
+    for path in logged:
+        assert any(r.fullmatch(path) for r in regexes), f"{path} is not documented"
+    for r in regexes:
+        assert any(r.fullmatch(path) for path in logged), f"documented {r.pattern} was not logged"
 
 
 def test_python_env_saved_to_rrd_matches_the_cli_flight(conn: quadzen.Connection, tmp_path: Path) -> None:

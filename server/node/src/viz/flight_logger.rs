@@ -1,5 +1,6 @@
-//! Logs a flight at the control rate. Records are buffered and sent as columns every
-//! `FLUSH_EVERY` steps, which costs far less per step than one log call per entity.
+//! Logs a flight at the control rate. Records are buffered and sent as columns, which costs
+//! far less per step than one log call per entity: every `FLUSH_EVERY` steps, or sooner when
+//! `FLUSH_AFTER` of wall time has passed so that a live viewer stays current.
 
 use anyhow::{Result, anyhow};
 use quadzen_sim::{Reference, StepRecord, VehicleParams};
@@ -7,14 +8,15 @@ use rerun::{RecordingStream, TimeColumn};
 
 use super::{entities, vehicle_model};
 
-/// Steps buffered before they are sent.
-const FLUSH_EVERY: usize = 64;
+/// Steps buffered before they are sent. rerun's cost is mostly per chunk (compression,
+/// allocation), so large chunks are cheap: measured in `docs/benchmarks.md`.
+const FLUSH_EVERY: usize = 1024;
+/// Longest a step waits in the buffer, wall time.
+const FLUSH_AFTER: std::time::Duration = std::time::Duration::from_millis(100);
 /// Arrow lengths per unit: thrust per m/s^2, velocity per m/s, drag per m/s^2.
 const THRUST_SCALE: f32 = 0.03;
 const VELOCITY_SCALE: f32 = 0.15;
 const DRAG_SCALE: f32 = 0.3;
-/// At most this many points in a trail; older ones are thinned out.
-const TRAIL_MAX: usize = 4000;
 
 /// One time series: its plot group, its name, whether it is drawn dimmed (the achieved value
 /// beside the commanded one), and how to read it from a step and its reward.
@@ -103,7 +105,14 @@ pub struct FlightLogger {
     color: [u8; 3],
     log_reference_point: bool,
     buf: Vec<(StepRecord, f32)>,
-    trail: Vec<[f32; 3]>,
+    /// The last trail point sent, so the next segment joins it.
+    trail_end: Option<[f32; 3]>,
+    /// Trail segments sent this episode.
+    segments: usize,
+    /// Simulated time of the last step sent.
+    last_t: Option<f64>,
+    /// Wall time of the last flush (only to bound a live viewer's delay).
+    last_flush: std::time::Instant,
     episode: i64,
 }
 
@@ -143,8 +152,11 @@ impl FlightLogger {
             run: run.into(),
             color,
             log_reference_point,
-            buf: Vec::with_capacity(FLUSH_EVERY),
-            trail: Vec::new(),
+            buf: Vec::with_capacity(256),
+            trail_end: None,
+            segments: 0,
+            last_t: None,
+            last_flush: std::time::Instant::now(),
             episode: 0,
         })
     }
@@ -152,19 +164,28 @@ impl FlightLogger {
     /// Buffers one control step (and its reward; 0 outside RL).
     pub fn push(&mut self, record: &StepRecord, reward: f32) -> Result<()> {
         self.buf.push((*record, reward));
-        if self.buf.len() >= FLUSH_EVERY { self.flush() } else { Ok(()) }
+        if self.buf.len() >= FLUSH_EVERY || self.last_flush.elapsed() >= FLUSH_AFTER { self.flush() } else { Ok(()) }
     }
 
-    /// Starts a new episode: flushes and clears the trail.
+    /// Starts a new episode: flushes, and clears the old episode's trail from the view.
     pub fn new_episode(&mut self) -> Result<()> {
         self.flush()?;
-        self.trail.clear();
         self.episode += 1;
+        if let Some(last) = self.last_t {
+            self.rec.set_duration_secs(SIM_TIME, last);
+            self.rec.set_time_sequence(EPISODE, self.episode);
+            self.rec
+                .log(entities::trail(&self.scene, &self.run), &rerun::Clear::recursive())
+                .map_err(err("clearing the trail"))?;
+        }
+        self.trail_end = None;
+        self.segments = 0;
         Ok(())
     }
 
     /// Sends what is buffered.
     pub fn flush(&mut self) -> Result<()> {
+        self.last_flush = std::time::Instant::now();
         if self.buf.is_empty() {
             return Ok(());
         }
@@ -227,20 +248,22 @@ impl FlightLogger {
                 .map_err(err("plots"))?;
         }
 
-        self.trail.extend(positions);
-        if self.trail.len() > TRAIL_MAX {
-            self.trail = self.trail.iter().step_by(2).copied().collect();
-        }
+        // The trail goes out in segments, one entity each, so that every flush sends only
+        // its own points: re-sending the whole trail would cost O(n^2) over a flight.
+        let mut segment = Vec::with_capacity(n + 1);
+        segment.extend(self.trail_end);
+        segment.extend(positions.iter().copied());
+        self.trail_end = positions.last().copied();
         if let Some((last, _)) = self.buf.last() {
+            self.last_t = Some(last.t);
             self.rec.set_duration_secs(SIM_TIME, last.t);
             self.rec.set_time_sequence(EPISODE, self.episode);
             let c = rerun::Color::from_rgb(self.color[0], self.color[1], self.color[2]);
+            let path = format!("{}/{}", entities::trail(scene, run), self.segments);
             self.rec
-                .log(
-                    entities::trail(scene, run),
-                    &rerun::LineStrips3D::new([self.trail.clone()]).with_colors([c]).with_radii([0.008]),
-                )
+                .log(path, &rerun::LineStrips3D::new([segment]).with_colors([c]).with_radii([0.008]))
                 .map_err(err("the trail"))?;
+            self.segments += 1;
         }
         self.buf.clear();
         Ok(())
