@@ -11,11 +11,12 @@ import time
 
 import numpy as np
 import pytest
-from conftest import Server
 
 import quadzen
 from quadzen import _wire
 from quadzen.env import TrackEnv
+
+from conftest import Server
 
 
 def still_serves(conn: quadzen.Connection, env: TrackEnv) -> None:

@@ -1,0 +1,48 @@
+//! The identified coefficients as a scenario's `[controller]` table.
+
+use quadzen_sim::DragCoefficients;
+use quadzen_sim::scenario::ControllerSpec;
+use serde::Deserialize;
+
+use crate::outcome::IdentifyOutcome;
+
+/// A TOML fragment with a `[controller]` table, `variant = "drag-aware"` and the coefficients,
+/// preceded by comments saying where they come from. A scenario file without a `[controller]`
+/// table accepts it appended as it is; in one with a table, it replaces that table's `variant`
+/// and `drag` lines (the rate and gains stay the scenario's defaults unless given).
+pub fn controller_toml(outcome: &IdentifyOutcome, scenario_name: &str, params: &str) -> String {
+    let d = outcome.coefficients;
+    format!(
+        "# Rotor-drag coefficients identified by `quadzen identify` (Nelder-Mead, P §VI)\n\
+         # scenario {scenario_name}, parameters {params}, {} iterations ({}), {} flights\n\
+         # E_a {:.3} cm at the start ({}), {:.3} cm with these coefficients\n\
+         [controller]\n\
+         variant = \"drag-aware\"\n\
+         drag = {{ dx = {:?}, dy = {:?}, dz = {:?}, kh = {:?} }}\n",
+        outcome.iterations,
+        outcome.stop,
+        outcome.flights,
+        100.0 * outcome.start_cost,
+        drag_list(&outcome.start),
+        100.0 * outcome.cost,
+        d.dx,
+        d.dy,
+        d.dz,
+        d.kh,
+    )
+}
+
+/// Reads a fragment back as the scenario parser does, for checking what was written.
+pub fn read_controller_toml(text: &str) -> Result<ControllerSpec, toml::de::Error> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Fragment {
+        controller: ControllerSpec,
+    }
+    toml::from_str::<Fragment>(text).map(|f| f.controller)
+}
+
+/// `dx,dy,dz,kh`, as `quadzen fly --drag` takes them.
+pub fn drag_list(d: &DragCoefficients) -> String {
+    format!("{},{},{},{}", d.dx, d.dy, d.dz, d.kh)
+}

@@ -1,0 +1,202 @@
+//! The identification loop of P §VI: argmin's Nelder–Mead over the drag coefficients, one
+//! closed-loop flight per cost, a checkpoint after every iteration.
+//!
+//! The loop drives argmin's `Solver` (`init`, `next_iter`) itself rather than through
+//! argmin's `Executor`, so that it owns the stopping rule (coefficient changes, the paper's
+//! criterion, instead of argmin's cost spread), the checkpoint file and its errors, and can
+//! fly the points an iteration may need in parallel before the solver asks for them.
+
+use argmin::core::{IterState, Problem, Solver, State};
+use argmin::solver::neldermead::NelderMead;
+use quadzen_sim::DragCoefficients;
+
+use crate::checkpoint::{self, ProblemKey, Progress};
+use crate::config::IdentifyConfig;
+use crate::cost::{CostFn, FlightCost};
+use crate::error::IdentifyError;
+use crate::outcome::{IdentifyOutcome, IterationRecord, StopReason};
+use crate::simplex::{Simplex, Step};
+
+type Nm = NelderMead<Vec<f64>, f64>;
+type NmState = IterState<Vec<f64>, (), (), (), (), f64>;
+
+/// The second points flown alongside the reflected one when there are spare cores, most
+/// often needed first (measured on the circle and lemniscate: docs/identification.md).
+const SPECULATION_ORDER: [Step; 3] = [Step::ContractInside, Step::Expand, Step::ContractOutside];
+
+/// Identifies the coefficients `config.params` by Nelder–Mead on repeated flights of
+/// `config.scenario` (P §VI). `on_iteration` sees the record of every iteration, iteration 0
+/// being the evaluated first simplex (or, when resuming, the checkpoint's last record).
+///
+/// The result is deterministic: it depends neither on `config.parallelism` nor on whether the
+/// run was stopped and resumed from its checkpoint.
+pub fn identify(
+    config: &IdentifyConfig,
+    on_iteration: impl FnMut(&IterationRecord),
+) -> Result<IdentifyOutcome, IdentifyError> {
+    search(config, on_iteration).map(|(outcome, _)| outcome)
+}
+
+/// [`identify`], also returning how many costs the solver asked for that had not been flown
+/// ahead (0 when the predictions of [`fly_ahead`] hold).
+fn search(
+    config: &IdentifyConfig,
+    mut on_iteration: impl FnMut(&IterationRecord),
+) -> Result<(IdentifyOutcome, u64), IdentifyError> {
+    config.validate()?;
+    let pool = match config.parallelism {
+        0 => None,
+        n => Some(rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| {
+            IdentifyError::setting("parallelism", n, format!("a number of threads this machine can start ({e})"))
+        })?),
+    };
+    let cost = FlightCost::new(config.flight_scenario()?, config.params.clone(), config.start, pool);
+    let key = ProblemKey::new(config)?;
+    let mut problem = Problem::new(CostFn(&cost));
+
+    let resumed = match &config.checkpoint {
+        Some(path) => checkpoint::load(path, &key)?,
+        None => None,
+    };
+    let resumed_from = resumed.as_ref().map(|(p, _)| p.iteration());
+    let flights_before = resumed.as_ref().and_then(|(p, _)| p.history.last()).map_or(0, |r| r.flights);
+    let flights = || flights_before + cost.flights();
+
+    let (mut nm, mut progress) = match resumed {
+        Some((progress, nm)) => {
+            if let Some(last) = progress.history.last() {
+                on_iteration(last);
+            }
+            (nm, progress)
+        }
+        None => {
+            let start = cost.vector(&config.start);
+            let mut vertices = vec![start.clone()];
+            for (i, step) in config.steps.iter().enumerate() {
+                let mut v = start.clone();
+                v[i] += step;
+                vertices.push(v);
+            }
+            cost.prefetch(&vertices);
+            let start_cost = cost.known(&start).unwrap_or_else(|| cost.fly(&start));
+            let mut nm: Nm = NelderMead::new(vertices).with_sd_tolerance(0.0)?;
+            nm.init(&mut problem, NmState::new())?;
+            let simplex = view(&nm)?;
+            let record = record(&cost, &simplex, 0, "initial simplex", None, flights());
+            on_iteration(&record);
+            let progress = Progress { start_cost, history: vec![record] };
+            if let Some(path) = &config.checkpoint {
+                checkpoint::save(path, &key, &progress, &nm)?;
+            }
+            (nm, progress)
+        }
+    };
+
+    let stop = loop {
+        let last = progress.history.last().ok_or_else(|| IdentifyError::Internal("no iteration record".into()))?;
+        if last.converged(config.tol) {
+            break StopReason::Converged;
+        }
+        if last.iteration >= config.max_iter {
+            break StopReason::MaxIterations;
+        }
+        let before = view(&nm)?;
+        fly_ahead(&cost, &before);
+        let (_, kv) = nm.next_iter(&mut problem, NmState::new())?;
+        cost.clear();
+        let after = view(&nm)?;
+        let change = before.best().0.iter().zip(&after.best().0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let action = kv.and_then(|kv| kv.get("action").and_then(|a| a.get_string())).unwrap_or_default();
+        let record = record(&cost, &after, last.iteration + 1, &action, Some(change), flights());
+        on_iteration(&record);
+        progress.history.push(record);
+        if let Some(path) = &config.checkpoint {
+            checkpoint::save(path, &key, &progress, &nm)?;
+        }
+    };
+
+    let simplex = view(&nm)?;
+    let (best, best_cost) = simplex.best();
+    let outcome = IdentifyOutcome {
+        coefficients: cost.coefficients(best),
+        cost: *best_cost,
+        start: config.start,
+        start_cost: progress.start_cost,
+        iterations: progress.iteration(),
+        stop,
+        flights: flights(),
+        resumed_from,
+        history: progress.history,
+    };
+    Ok((outcome, cost.misses()))
+}
+
+/// The cost `config` assigns to `drag`: one flight of the identification's length.
+pub fn evaluate(config: &IdentifyConfig, drag: DragCoefficients) -> Result<f64, IdentifyError> {
+    config.validate()?;
+    Ok(crate::cost::evaluate_on(&config.flight_scenario()?, drag))
+}
+
+/// Flies, as far as spare cores allow, every point the next iteration will ask for: the
+/// reflected point with speculative second points beside it, then the second point the
+/// reflected cost calls for, then the shrunk vertices if the contraction fails.
+fn fly_ahead(cost: &FlightCost, simplex: &Simplex) {
+    let width = cost.width();
+    let c = simplex.candidates();
+    let mut first = vec![c.reflected.clone()];
+    first.extend(SPECULATION_ORDER.iter().take(width.saturating_sub(1)).map(|s| c.get(*s).clone()));
+    cost.prefetch(&first);
+    let Some(fr) = cost.known(&c.reflected) else { return };
+    let Some(step) = simplex.second_step(fr) else { return };
+    let second = c.get(step);
+    cost.prefetch(std::slice::from_ref(second));
+    let Some(fc) = cost.known(second) else { return };
+    if simplex.shrinks(step, fr, fc) {
+        cost.prefetch(&simplex.shrunk());
+    }
+}
+
+fn view(nm: &Nm) -> Result<Simplex, IdentifyError> {
+    Simplex::of(nm).map_err(|e| IdentifyError::Internal(format!("reading the simplex: {e}")))
+}
+
+fn record(
+    cost: &FlightCost,
+    simplex: &Simplex,
+    iteration: u64,
+    action: &str,
+    best_change: Option<f64>,
+    flights: u64,
+) -> IterationRecord {
+    let (best, best_cost) = simplex.best();
+    IterationRecord {
+        iteration,
+        action: action.to_string(),
+        best: cost.coefficients(best),
+        best_cost: *best_cost,
+        best_change,
+        spread: simplex.spread(),
+        flights,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use quadzen_sim::Scenario;
+
+    use super::*;
+
+    const CIRCLE: &str = include_str!("../../../scenarios/circle.toml");
+
+    #[test]
+    fn with_spare_cores_every_cost_the_solver_asks_for_was_flown_ahead() {
+        let scenario = Scenario::from_toml(CIRCLE, "circle.toml").expect("scenario");
+        let mut config = IdentifyConfig::new(scenario);
+        config.loops = 1.0;
+        config.max_iter = 30;
+        config.parallelism = 2;
+        let (outcome, misses) = search(&config, |_| {}).expect("identification");
+        assert!(outcome.iterations > 10);
+        assert_eq!(misses, 0);
+    }
+}
