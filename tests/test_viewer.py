@@ -156,3 +156,13 @@ def test_python_env_with_no_viewer_warns_and_still_steps(conn: quadzen.Connectio
     _, _, term, _, _ = env.step(np.zeros(4, np.float32))
     assert not term
     env.close()
+
+
+def test_cli_logging_rate_is_configurable(tmp_path: Path) -> None:
+    rrd, log = tmp_path / "every5.rrd", tmp_path / "every5.csv"
+    cmd = [str(BINARY), "fly", "--scenario", "hover", "--csv", str(log), "--rerun", f"save={rrd}"]
+    subprocess.run([*cmd, "--rerun-every", "5"], capture_output=True, timeout=60, check=True)
+    table = read_csv(log)
+    p = column(read_rrd(rrd)["/world/hover/drag-aware/vehicle"], "translation")
+    stride = np.stack([table["px"], table["py"], table["pz"]], axis=1)[::5]
+    np.testing.assert_allclose(p, stride, rtol=0, atol=1e-5)

@@ -2,7 +2,8 @@
 
 SB3 resets ended envs within the ending step and reports the last observation in
 ``infos[i]["terminal_observation"]``: that is Gymnasium's SAME_STEP autoreset, which the
-server does natively, so no env is stepped twice and nothing is copied but the infos.
+server does natively, so no env is stepped twice. The observations are the one copy made
+here: the client's arrays are read-only views of the reply, and torch wants writable ones.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ class TrackVecEnv(VecEnv):  # type: ignore[misc]
         obs, _ = self.venv.reset(seed=seeds)
         self._reset_seeds()
         self._reset_options()
-        return obs
+        return obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions, dtype=np.float32)
@@ -61,9 +62,9 @@ class TrackVecEnv(VecEnv):  # type: ignore[misc]
             if dones[i]:
                 d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                 if final_mask[i]:
-                    d["terminal_observation"] = final_obs[i]
+                    d["terminal_observation"] = final_obs[i].copy()
             infos.append(d)
-        return obs, reward, dones, infos
+        return obs.copy(), reward.copy(), dones, infos
 
     def close(self) -> None:
         self.venv.close()

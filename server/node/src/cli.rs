@@ -79,6 +79,9 @@ pub struct ViewerArgs {
     /// default rerun+http://127.0.0.1:9876/proxy) or `save=PATH.rrd`.
     #[arg(long, value_name = "SINK")]
     pub rerun: Option<crate::viz::Sink>,
+    /// Log every N-th control step (1: every step, at the control rate).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pub rerun_every: u32,
 }
 
 #[derive(Debug, Args)]

@@ -60,14 +60,17 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                     let mut bins = SpeedBins::default();
                     // The first condition of each trajectory draws the moving reference point.
                     let mut logger = match &recording {
-                        Some(rec) => Some(viz::FlightLogger::new(
-                            rec,
-                            &s.name,
-                            condition,
-                            viz::color_for(condition, k),
-                            &s.plant.vehicle,
-                            k % CONDITIONS.len() == 0,
-                        )?),
+                        Some(rec) => Some(
+                            viz::FlightLogger::new(
+                                rec,
+                                &s.name,
+                                condition,
+                                viz::color_for(condition, k),
+                                &s.plant.vehicle,
+                                k % CONDITIONS.len() == 0,
+                            )?
+                            .with_every(args.viewer.rerun_every),
+                        ),
                         None => None,
                     };
                     let mut viz_error = None;

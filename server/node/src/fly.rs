@@ -36,7 +36,10 @@ pub fn run(args: &FlyArgs) -> Result<()> {
                 viz::log_scene(&rec, &scenario.name, &scenario.reference, scenario.warmup + scenario.duration)?;
                 viz::send_blueprint(&rec, std::slice::from_ref(&scenario.name))?;
                 let color = viz::color_for(&run, 0);
-                Some(viz::FlightLogger::new(&rec, &scenario.name, &run, color, &scenario.plant.vehicle, true)?)
+                Some(
+                    viz::FlightLogger::new(&rec, &scenario.name, &run, color, &scenario.plant.vehicle, true)?
+                        .with_every(args.viewer.rerun_every),
+                )
             }
             None => None,
         },

@@ -113,6 +113,10 @@ pub struct FlightLogger {
     last_t: Option<f64>,
     /// Wall time of the last flush (only to bound a live viewer's delay).
     last_flush: std::time::Instant,
+    /// Log every `every`-th step.
+    every: usize,
+    /// Steps pushed so far.
+    pushed: usize,
     episode: i64,
 }
 
@@ -157,12 +161,24 @@ impl FlightLogger {
             segments: 0,
             last_t: None,
             last_flush: std::time::Instant::now(),
+            every: 1,
+            pushed: 0,
             episode: 0,
         })
     }
 
+    /// Logs only every `every`-th step pushed (1: all, at the control rate).
+    pub fn with_every(mut self, every: u32) -> Self {
+        self.every = every.max(1) as usize;
+        self
+    }
+
     /// Buffers one control step (and its reward; 0 outside RL).
     pub fn push(&mut self, record: &StepRecord, reward: f32) -> Result<()> {
+        self.pushed += 1;
+        if (self.pushed - 1) % self.every != 0 {
+            return Ok(());
+        }
         self.buf.push((*record, reward));
         if self.buf.len() >= FLUSH_EVERY || self.last_flush.elapsed() >= FLUSH_AFTER { self.flush() } else { Ok(()) }
     }
