@@ -13,7 +13,12 @@ Measures, in one run, on 127.0.0.1 only:
   ``batch_throughput`` of quadzen-sim, no network).
 
 (b)-(d) use the scenario ``train_random``. Every loop is bounded in count and in time; the
-servers are started here and always stopped at the end.
+servers are started here and always stopped at the end. A shared machine is noisy, so
+everything is measured in several rounds (each (c) right before its (d)); the tables give the
+best round (lowest median round trip, highest throughput) and every round. Besides (a) and (b),
+the round-trip table splits the time: a ``hello`` query (server dispatch, no env), a step
+query whose reply is not decoded, ``EnvHandle.step`` (adds the client's decode), and the
+client's decode alone; with the client's and the server's CPU time per call.
 
     /root/.cache/quadzen/venv/bin/python client_py/benchmarks/throughput.py
 
@@ -25,6 +30,7 @@ example binary is built with
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import json
 import os
 import platform
@@ -194,15 +200,8 @@ def echo_round_trip(querier: Any, payload: bytes) -> Callable[[], bytes]:
 # ---- (d) in-process Rust -------------------------------------------------------------------
 
 
-def rust_in_process(ns: Sequence[int], seconds: float, build: bool) -> dict[int, float]:
-    if build or not EXAMPLE.is_file():
-        subprocess.run(
-            ["cargo", "build", "--release", "-p", "quadzen", "-p", "quadzen-sim", "--examples"],
-            cwd=REPO,
-            env={**os.environ, "CARGO_TARGET_DIR": str(TARGET_DIR)},
-            check=True,
-            timeout=1800,
-        )
+def rust_in_process(ns: Sequence[int], seconds: float) -> dict[int, float]:
+    """Env-steps/s of ``TrackEnvBatch`` for each N, from the ``batch_throughput`` example."""
     out = subprocess.run(
         [str(EXAMPLE), str(SCENARIO_FILE), ",".join(map(str, ns)), str(seconds), "200000"],
         check=True,
@@ -230,7 +229,10 @@ def machine() -> str:
                 break
     except OSError:
         pass
-    zenoh_version = getattr(zenoh, "__version__", "?")
+    try:
+        zenoh_version = importlib.metadata.version("eclipse-zenoh")
+    except importlib.metadata.PackageNotFoundError:
+        zenoh_version = "?"
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     return (
         f"{cpu}, {os.cpu_count()} logical cores, {platform.system()} {platform.release()}, "
@@ -239,105 +241,162 @@ def machine() -> str:
     )
 
 
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far (Linux ``/proc``), s; NaN elsewhere."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+@dataclass
+class Series:
+    """One latency measurement over the rounds: medians (µs) and CPU per call (µs)."""
+
+    label: str
+    medians: list[float]
+    p90s: list[float]
+    client_cpu: list[float]
+    server_cpu: list[float]
+
+    @property
+    def best(self) -> float:
+        return min(self.medians)
+
+
+def measure_latency(
+    series: Series, fn: Callable[[], object], server_pid: int, *, max_calls: int, seconds: float
+) -> None:
+    c0, s0 = time.process_time(), cpu_seconds(server_pid)
+    lat = time_calls(fn, warmup=100, max_calls=max_calls, seconds=seconds)
+    c1, s1 = time.process_time(), cpu_seconds(server_pid)
+    calls = lat.count + 100
+    series.medians.append(lat.median)
+    series.p90s.append(lat.pct(90))
+    series.client_cpu.append((c1 - c0) / calls * 1e6)
+    series.server_cpu.append((s1 - s0) / calls * 1e6)
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ns", default="1,16,256,1024", help="comma-separated N list for (c) and (d)")
-    p.add_argument("--seconds", type=float, default=3.0, help="time budget of each measurement, s")
+    p.add_argument("--rounds", type=int, default=3, help="rounds; each measures everything once")
+    p.add_argument("--seconds", type=float, default=1.5, help="time budget of each measurement, s")
     p.add_argument("--max-calls", type=int, default=20000, help="most timed calls of each measurement")
     p.add_argument("--build", action="store_true", help="build the Rust binaries first")
     args = p.parse_args()
     ns = [int(x) for x in args.ns.split(",")]
-    seconds: float = args.seconds
+    rounds: int = max(1, min(args.rounds, 20))
+    seconds: float = max(0.1, min(args.seconds, 30.0))
     max_calls: int = args.max_calls
     if not Path(SERVER).is_file():
         print(f"no server binary at {SERVER}: set $QUADZEN_SERVER or build it", file=sys.stderr)
         return 2
+    build_example(args.build)
 
     print(f"# machine: {machine()}")
-    print(f"# server: {SERVER}")
+    print(f"# server: {SERVER}; scenario {SCENARIO}; {rounds} rounds of {seconds:g} s per measurement")
 
-    # (d) first, alone on the machine (no server running).
-    rust = rust_in_process(ns, seconds, args.build)
-
-    echo_port, serve_port = free_port(), free_port()
-    echo_ep, serve_ep = f"tcp/127.0.0.1:{echo_port}", f"tcp/127.0.0.1:{serve_port}"
-    step_request_len = len(_wire.encode_step(0, np.zeros(4, dtype=np.float32)))
-    results_c: dict[int, float] = {}
-    with process([SERVER, "serve", "--listen", serve_ep, "--id", SERVER_ID], "quadzen serve") as serve:
-        # (b) and (c) through the real client.
+    echo_ep, serve_ep = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
+    a1 = np.zeros((1, 4), dtype=np.float32)
+    req_len = len(_wire.encode_step(0, a1))
+    c: dict[int, list[float]] = {n: [] for n in ns}
+    d: dict[int, list[float]] = {n: [] for n in ns}
+    with (
+        process([SERVER, "serve", "--listen", serve_ep, "--id", SERVER_ID], "quadzen serve") as serve,
+        process([SERVER, "echo", "--listen", echo_ep, "--key", ECHO_KEY], "quadzen echo") as echo,
+    ):
         conn = connect_when_up(serve_ep, serve)
+        session, querier = echo_session(echo_ep, echo)
+        envs: dict[int, TrackVectorEnv] = {}
         try:
             env1 = TrackVectorEnv(1, SCENARIO, connection=conn, server_id=SERVER_ID, seed=0)
-            try:
-                env1.reset(seed=0)
-                a1 = np.zeros((1, 4), dtype=np.float32)
-                step_reply_len = len(conn.request("step", _wire.encode_step(env1._handle.spec.handle, a1)))
-                lat_b = time_calls(lambda: env1.step(a1), warmup=200, max_calls=max_calls, seconds=seconds)
-                handle = env1._handle
-                lat_handle = time_calls(
-                    lambda: handle.step(a1), warmup=50, max_calls=max_calls, seconds=seconds
-                )
-                # Client-side cost alone: encode a request and decode a captured reply.
-                reply = conn.request("step", _wire.encode_step(handle.spec.handle, a1))
-                hid = handle.spec.handle
-                lat_codec = time_calls(
-                    lambda: _wire.decode_batch_reply(reply) and _wire.encode_step(hid, a1),
-                    warmup=100,
-                    max_calls=max_calls,
-                    seconds=min(seconds, 1.0),
-                )
-            finally:
-                env1.close()
+            envs[0] = env1
+            env1.reset(seed=0)
+            handle = env1._handle
+            step_req = _wire.encode_step(handle.spec.handle, a1)
+            reply = conn.request("step", step_req)
+            hello_req = _wire.encode_hello()
             for n in ns:
-                env = TrackVectorEnv(n, SCENARIO, connection=conn, server_id=SERVER_ID, seed=0)
-                try:
-                    env.reset(seed=0)
-                    a = np.zeros((n, 4), dtype=np.float32)
-                    results_c[n] = throughput(
-                        lambda env=env, a=a: env.step(a),  # type: ignore[misc]
-                        n,
-                        warmup=max(3, 200 // n),
-                        max_calls=max_calls,
-                        seconds=seconds,
-                    )
-                finally:
-                    env.close()
-        finally:
-            conn.close()
+                envs[n] = TrackVectorEnv(n, SCENARIO, connection=conn, server_id=SERVER_ID, seed=0)
+                envs[n].reset(seed=0)
+            actions = {n: np.zeros((n, 4), dtype=np.float32) for n in ns}
 
-    with process([SERVER, "echo", "--listen", echo_ep, "--key", ECHO_KEY], "quadzen echo") as echo:
-        session, querier = echo_session(echo_ep, echo)
-        try:
-            lat_a = time_calls(
-                echo_round_trip(querier, bytes(step_request_len)),
-                warmup=200,
-                max_calls=max_calls,
-                seconds=seconds,
+            echo_req, echo_rep = (
+                echo_round_trip(querier, bytes(req_len)),
+                echo_round_trip(querier, bytes(len(reply))),
             )
-            lat_a_reply = time_calls(
-                echo_round_trip(querier, bytes(step_reply_len)),
-                warmup=50,
-                max_calls=max_calls,
-                seconds=seconds,
-            )
+            plan: list[tuple[Series, Callable[[], object], int]] = [
+                (
+                    Series(f"(a) raw Zenoh echo, {req_len} B (= step request)", [], [], [], []),
+                    echo_req,
+                    echo.pid,
+                ),
+                (
+                    Series(f"(a') raw Zenoh echo, {len(reply)} B (= step reply)", [], [], [], []),
+                    echo_rep,
+                    echo.pid,
+                ),
+                (
+                    Series("server dispatch only: `hello` query, no decode", [], [], [], []),
+                    lambda: conn.request("hello", hello_req),
+                    serve.pid,
+                ),
+                (
+                    Series("step query, N = 1, reply not decoded", [], [], [], []),
+                    lambda: conn.request("step", step_req),
+                    serve.pid,
+                ),
+                (Series("step, N = 1, `EnvHandle.step`", [], [], [], []), lambda: handle.step(a1), serve.pid),
+                (
+                    Series("(b) step, N = 1, `TrackVectorEnv.step`", [], [], [], []),
+                    lambda: env1.step(a1),
+                    serve.pid,
+                ),
+                (
+                    Series("client only: decode a step reply + encode a request", [], [], [], []),
+                    lambda: (_wire.decode_batch_reply(reply), _wire.encode_step(1, a1)),
+                    serve.pid,
+                ),
+            ]
+            for r in range(rounds):
+                print(f"# round {r + 1}/{rounds}", file=sys.stderr)
+                for series, fn, pid in plan:
+                    measure_latency(series, fn, pid, max_calls=max_calls, seconds=seconds)
+                # (c) then (d) for each N, back to back, so that both see the same machine load.
+                for n in ns:
+                    env, a = envs[n], actions[n]
+                    c[n].append(
+                        throughput(
+                            lambda env=env, a=a: env.step(a),  # type: ignore[misc]
+                            n,
+                            warmup=max(3, 100 // n),
+                            max_calls=max_calls,
+                            seconds=seconds,
+                        )
+                    )
+                    d[n].append(rust_in_process([n], seconds)[n])
         finally:
+            for env in envs.values():
+                env.close()
+            conn.close()
             querier.undeclare()
             session.close()
 
-    report(
-        ns,
-        seconds,
-        lat_a,
-        lat_a_reply,
-        lat_b,
-        lat_handle,
-        lat_codec,
-        results_c,
-        rust,
-        step_request_len,
-        step_reply_len,
-    )
+    report(ns, rounds, seconds, [s for s, _, _ in plan], c, d)
     return 0
+
+
+def build_example(force: bool) -> None:
+    if force or not EXAMPLE.is_file():
+        subprocess.run(
+            ["cargo", "build", "--release", "-p", "quadzen", "-p", "quadzen-sim", "--examples"],
+            cwd=REPO,
+            env={**os.environ, "CARGO_TARGET_DIR": str(TARGET_DIR)},
+            check=True,
+            timeout=1800,
+        )
 
 
 def connect_when_up(endpoint: str, proc: subprocess.Popen[bytes]) -> quadzen.Connection:
@@ -354,51 +413,62 @@ def connect_when_up(endpoint: str, proc: subprocess.Popen[bytes]) -> quadzen.Con
 
 def report(
     ns: Sequence[int],
+    rounds: int,
     seconds: float,
-    lat_a: Latency,
-    lat_a_reply: Latency,
-    lat_b: Latency,
-    lat_handle: Latency,
-    lat_codec: Latency,
-    c: dict[int, float],
-    d: dict[int, float],
-    req_len: int,
-    reply_len: int,
+    lat: list[Series],
+    c: dict[int, list[float]],
+    d: dict[int, list[float]],
 ) -> None:
-    def lat_row(name: str, lat: Latency) -> str:
-        return (
-            f"| {name} | {lat.median:.0f} | {lat.mean:.0f} | {lat.pct(10):.0f} | {lat.pct(90):.0f} | "
-            f"{lat.count} | {1e6 / lat.median:,.0f} |"
-        )
+    def span(xs: list[float]) -> str:
+        return f"{min(xs):,.0f} to {max(xs):,.0f}"
 
     print()
-    print(f"Round trips (µs; each measurement ≤ {seconds:g} s):")
+    print(
+        f"Round trips, µs: the best of {rounds} rounds' medians, the medians of all rounds, and CPU time "
+        "per call (client process, server process; means over the rounds)"
+    )
     print()
-    print("| measurement | median | mean | p10 | p90 | calls | env-steps/s at median |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
-    print(lat_row(f"(a) raw Zenoh echo, {req_len} B payload (= step request)", lat_a))
-    print(lat_row(f"(a') raw Zenoh echo, {reply_len} B payload (= step reply)", lat_a_reply))
-    print(lat_row("(b) env step, N = 1, `TrackVectorEnv.step`", lat_b))
-    print(lat_row("(b') env step, N = 1, `EnvHandle.step`", lat_handle))
-    print(lat_row("client codec only (encode request + decode reply)", lat_codec))
+    print("| measurement | median (best) | medians, all rounds | p90 | client CPU | server CPU |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for s in lat:
+        k = s.medians.index(s.best)
+        print(
+            f"| {s.label} | {s.best:.0f} | {span(s.medians)} | {s.p90s[k]:.0f} | "
+            f"{statistics.fmean(s.client_cpu):.0f} | {statistics.fmean(s.server_cpu):.0f} |"
+        )
     print()
-    print("Throughput (env-steps/s):")
+    print(f"Throughput, env-steps/s: the best of {rounds} rounds, and all rounds")
     print()
-    print("| N | (c) vector env over Zenoh | (d) in-process Rust | (c)/(d) | µs per batch step (c) | (d) |")
+    print("| N | (c) vector env over Zenoh | all rounds | (d) in-process Rust | all rounds | (c)/(d) |")
     print("|---:|---:|---:|---:|---:|---:|")
     for n in ns:
-        cn, dn = c.get(n, float("nan")), d.get(n, float("nan"))
-        print(f"| {n} | {cn:,.0f} | {dn:,.0f} | {cn / dn:.2f} | {n / cn * 1e6:,.0f} | {n / dn * 1e6:,.0f} |")
+        cn, dn = max(c[n]), max(d[n])
+        print(f"| {n} | {cn:,.0f} | {span(c[n])} | {dn:,.0f} | {span(d[n])} | {cn / dn:.2f} |")
     print()
-    rb = lat_b.median / lat_a.median
-    rb_reply = lat_b.median / lat_a_reply.median
-    verdict_b = "met" if rb <= 1.2 else f"MISSED by {(rb / 1.2 - 1) * 100:.0f} %"
-    print(f"(b)/(a) = {rb:.2f} (target ≤ 1.2: {verdict_b}); against the reply-size echo (a'): {rb_reply:.2f}")
+    a, a_reply = lat[0], lat[1]
+    b = next(s for s in lat if s.label.startswith("(b)"))
     big = max(ns)
-    if big in c and big in d:
-        rc = c[big] / d[big]
-        verdict_c = "met" if rc >= 0.8 else f"MISSED by {(0.8 - rc) * 100:.0f} points"
-        print(f"(c)/(d) at N = {big} = {rc:.2f} (target ≥ 0.8: {verdict_c})")
+    print("Each round (the machine is shared: a disturbed round shows up here)")
+    print()
+    print(f"| round | (a) µs | (b) µs | (b)/(a) | (c) N = {big} | (d) N = {big} | (c)/(d) |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
+    for r in range(rounds):
+        ar, br, cr, dr = a.medians[r], b.medians[r], c[big][r], d[big][r]
+        print(f"| {r + 1} | {ar:.0f} | {br:.0f} | {br / ar:.2f} | {cr:,.0f} | {dr:,.0f} | {cr / dr:.2f} |")
+    print()
+    rb = b.best / a.best
+    per_round = statistics.median(bb / aa for aa, bb in zip(a.medians, b.medians, strict=True))
+    verdict_b = "met" if rb <= 1.2 else f"MISSED: {(rb / 1.2 - 1) * 100:.0f} % over the target"
+    print(f"(b)/(a) = {b.best:.0f} / {a.best:.0f} µs = {rb:.2f} (target ≤ 1.2: {verdict_b})")
+    print(
+        f"  median of the per-round ratios {per_round:.2f}; "
+        f"against the reply-size echo {b.best / a_reply.best:.2f}"
+    )
+    rc = max(c[big]) / max(d[big])
+    paired = statistics.median(cc / dd for cc, dd in zip(c[big], d[big], strict=True))
+    verdict_c = "met" if rc >= 0.8 else f"MISSED by {(0.8 - rc) * 100:.0f} points"
+    print(f"(c)/(d) at N = {big} = {rc:.2f} (target ≥ 0.8: {verdict_c})")
+    print(f"  median of the per-round ratios (each (c) run right before its (d) run) {paired:.2f}")
 
 
 if __name__ == "__main__":

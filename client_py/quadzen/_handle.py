@@ -100,6 +100,12 @@ class EnvHandle:
 
     def step(self, actions: npt.ArrayLike) -> _wire.BatchReply:
         a = np.asarray(actions)
+        fits = a.size == self.num_envs * 4 and (a.ndim == 1 or (a.ndim == 2 and a.shape[1] == 4))
+        if fits and a.dtype == np.float32 and a.flags.c_contiguous:
+            # The common case, checked cheaply; the server rejects NaN/inf itself.
+            return _wire.decode_batch_reply(
+                self.connection.request("step", _wire.encode_step(self.spec.handle, a))
+            )
         if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)) and not (
             self.num_envs == 1 and a.shape == (4,)
         ):

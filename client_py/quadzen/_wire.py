@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -23,9 +24,15 @@ class WireError(ValueError):
     """A payload that does not decode as the expected message."""
 
 
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+_F32 = np.dtype("<f4")
+_U8 = np.dtype("u1")
+
+
 def _str(s: str) -> bytes:
     b = s.encode()
-    return struct.pack("<Q", len(b)) + b
+    return _U64.pack(len(b)) + b
 
 
 class _Reader:
@@ -49,10 +56,10 @@ class _Reader:
         return int(struct.unpack_from("<H", self.buf, self._take(2))[0])
 
     def u32(self) -> int:
-        return int(struct.unpack_from("<I", self.buf, self._take(4))[0])
+        return int(_U32.unpack_from(self.buf, self._take(4))[0])
 
     def u64(self) -> int:
-        return int(struct.unpack_from("<Q", self.buf, self._take(8))[0])
+        return int(_U64.unpack_from(self.buf, self._take(8))[0])
 
     def f64(self) -> float:
         return float(struct.unpack_from("<d", self.buf, self._take(8))[0])
@@ -65,22 +72,22 @@ class _Reader:
     def strings(self) -> list[str]:
         return [self.string() for _ in range(self.u64())]
 
-    def array(self, dtype: str, itemsize: int) -> npt.NDArray[np.generic]:
+    def array(self, dtype: np.dtype[Any], itemsize: int) -> npt.NDArray[Any]:
         n = self.u64()
         start = self._take(n * itemsize)
         return np.frombuffer(self.buf, dtype=dtype, count=n, offset=start)
 
     def f32s(self) -> F32:
-        return self.array("<f4", 4)  # type: ignore[return-value]
+        return self.array(_F32, 4)
 
     def u8s(self) -> U8:
-        return self.array("u1", 1)  # type: ignore[return-value]
+        return self.array(_U8, 1)
 
     def u32s(self) -> list[int]:
-        return [int(x) for x in self.array("<u4", 4)]
+        return [int(x) for x in self.array(np.dtype("<u4"), 4)]
 
     def u64s(self) -> list[int]:
-        return [int(x) for x in self.array("<u8", 8)]
+        return [int(x) for x in self.array(np.dtype("<u8"), 8)]
 
     def done(self, what: str) -> None:
         if self.pos != len(self.buf):
@@ -181,9 +188,10 @@ class MakeReply:
     viewer_status: str
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class BatchReply:
-    """One row per env; every array is a read-only view into the reply bytes."""
+    """One row per env; every array is a read-only view into the reply bytes. ``final_obs``
+    and ``final_mask`` are empty unless the handle autoresets on the same step."""
 
     num_envs: int
     obs_len: int
@@ -260,7 +268,7 @@ def decode_batch_reply(buf: bytes) -> BatchReply:
     )
     r.done("batch reply")
     n, d = out.num_envs, out.obs_len
-    if out.obs.size != n * d or out.reward.size != n or out.final_obs.size != n * d:
+    if out.obs.size != n * d or out.reward.size != n or out.final_obs.size not in (0, n * d):
         raise WireError(f"batch reply arrays do not match {n} envs x {d} observations")
     return out
 

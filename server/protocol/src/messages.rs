@@ -143,9 +143,10 @@ pub struct BatchReply {
     pub crash: Vec<u8>,
     /// N x P privileged truth (`MakeReply::privileged_names`).
     pub privileged: Vec<f32>,
-    /// N x D last observations of episodes that ended this step (same-step autoreset).
+    /// N x D last observations of episodes that ended this step, in same-step autoreset;
+    /// empty in the other modes.
     pub final_obs: Vec<f32>,
-    /// N flags: `final_obs` row is valid.
+    /// N flags: `final_obs` row is valid (same-step autoreset; empty otherwise).
     pub final_mask: Vec<u8>,
     /// N flags: the env was reset by this request.
     pub reset_mask: Vec<u8>,
