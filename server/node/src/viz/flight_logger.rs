@@ -176,7 +176,7 @@ impl FlightLogger {
     /// Buffers one control step (and its reward; 0 outside RL).
     pub fn push(&mut self, record: &StepRecord, reward: f32) -> Result<()> {
         self.pushed += 1;
-        if (self.pushed - 1) % self.every != 0 {
+        if !(self.pushed - 1).is_multiple_of(self.every) {
             return Ok(());
         }
         self.buf.push((*record, reward));
