@@ -73,23 +73,16 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                         ),
                         None => None,
                     };
-                    let mut viz_error = None;
                     let report = quadzen_sim::fly(&s, |rec, measured| {
                         if measured {
                             bins.push(rec);
                         }
-                        if let Some(l) = logger.as_mut()
-                            && viz_error.is_none()
-                            && let Err(e) = l.push(rec, 0.0)
-                        {
-                            viz_error = Some(e);
+                        if let Some(l) = logger.as_mut() {
+                            l.record(rec, 0.0);
                         }
                     });
-                    if let Some(mut l) = logger {
-                        l.flush()?;
-                    }
-                    if let Some(e) = viz_error {
-                        return Err(e);
+                    if let Some(l) = logger {
+                        l.finish()?;
                     }
                     Ok(Row { trajectory: s.name.clone(), condition, report, bins })
                 })

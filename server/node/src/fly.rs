@@ -45,13 +45,9 @@ pub fn run(args: &FlyArgs) -> Result<()> {
         },
         None => None,
     };
-    let mut viz_error = None;
     let report = quadzen_sim::fly(&scenario, |rec, measured| {
-        if let Some(l) = logger.as_mut()
-            && viz_error.is_none()
-            && let Err(e) = l.push(rec, 0.0)
-        {
-            viz_error = Some(e);
+        if let Some(l) = logger.as_mut() {
+            l.record(rec, 0.0);
         }
         if let Some((w, _)) = csv.as_mut()
             && io_error.is_none()
@@ -63,11 +59,8 @@ pub fn run(args: &FlyArgs) -> Result<()> {
             bins.push(rec);
         }
     });
-    if let Some(mut l) = logger.take() {
-        l.flush()?;
-    }
-    if let Some(e) = viz_error {
-        return Err(e);
+    if let Some(l) = logger.take() {
+        l.finish()?;
     }
     if let Some((mut w, path)) = csv {
         if let Some(e) = io_error {

@@ -117,6 +117,8 @@ pub struct FlightLogger {
     every: usize,
     /// Steps pushed so far.
     pushed: usize,
+    /// The first error met by `record`.
+    error: Option<anyhow::Error>,
     episode: i64,
 }
 
@@ -163,8 +165,27 @@ impl FlightLogger {
             last_flush: std::time::Instant::now(),
             every: 1,
             pushed: 0,
+            error: None,
             episode: 0,
         })
+    }
+
+    /// As `push`, for callers that keep flying when logging fails: the first error is kept
+    /// (and logging stops) until `finish` reports it.
+    pub fn record(&mut self, record: &StepRecord, reward: f32) {
+        if self.error.is_none()
+            && let Err(e) = self.push(record, reward)
+        {
+            self.error = Some(e);
+        }
+    }
+
+    /// Sends what is buffered, and reports the first error `record` kept.
+    pub fn finish(mut self) -> Result<()> {
+        match self.error.take() {
+            Some(e) => Err(e),
+            None => self.flush(),
+        }
     }
 
     /// Logs only every `every`-th step pushed (1: all, at the control rate).

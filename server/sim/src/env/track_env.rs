@@ -5,7 +5,7 @@ use std::sync::Arc;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::{ControlOutput, Estimate, RateCommand};
+use crate::control::{ControlOutput, RateCommand};
 use crate::env::spaces::{BoxSpace, action_space, observation_space};
 use crate::env::{ActionMode, AttitudeRepr, EnvSpec, randomize};
 use crate::flight::{Flight, StepRecord};
@@ -49,7 +49,8 @@ pub struct TrackEnv {
     flight: Flight,
     rng: ChaCha8Rng,
     last_action: [f32; 4],
-    pending: Option<(Estimate, ControlOutput)>,
+    /// The baseline's output for the estimate the last observation showed.
+    pending: Option<ControlOutput>,
     steps: usize,
     max_steps: usize,
     obs_len: usize,
@@ -127,9 +128,9 @@ impl TrackEnv {
     /// clipped; the caller rejects non-finite values).
     pub fn step(&mut self, action: &[f32; 4], obs: &mut [f32]) -> StepResult {
         let a = action.map(|x| x.clamp(-1.0, 1.0));
-        let (_, nominal) = match self.pending {
+        let nominal = match self.pending {
             Some(p) => p,
-            None => self.flight.observe(),
+            None => self.flight.observe().1,
         };
         let cmd = self.command(&a, &nominal.command);
         self.last_record = Some(self.flight.apply(cmd));
@@ -188,7 +189,7 @@ impl TrackEnv {
     /// Draws the estimate and the nominal command, and writes the observation.
     fn observe(&mut self, obs: &mut [f32]) {
         let (est, nominal) = self.flight.observe();
-        self.pending = Some((est, nominal));
+        self.pending = Some(nominal);
         let flat = self.flight.reference_now();
         let t = self.flight.time();
         let mut k = 0;

@@ -120,10 +120,10 @@ impl Plant {
         let r = self.state.q.to_rotation_matrix().into_inner();
         let v_air_body = r.transpose() * (self.state.v - self.wind.velocity());
         let scale = match (self.params.actuation, self.params.drag_model) {
-            (Actuation::Rotors, DragModel::RotorSpeed) => {
-                let sqrt_hover = (self.params.vehicle.mass * GRAVITY / 4.0).sqrt();
-                self.state.rotor_thrust.iter().map(|f| f.max(0.0).sqrt()).sum::<f64>() / (4.0 * sqrt_hover)
-            }
+            (Actuation::Rotors, DragModel::RotorSpeed) => rigid_body::rotor_speed_drag_scale(
+                self.state.rotor_thrust.iter().map(|f| f.max(0.0).sqrt()).sum(),
+                (self.params.vehicle.mass * GRAVITY / 4.0).sqrt(),
+            ),
             _ => 1.0,
         };
         rigid_body::drag_acceleration(&r, &v_air_body, &self.drag, scale)

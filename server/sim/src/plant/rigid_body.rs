@@ -41,6 +41,13 @@ pub(crate) enum Actuation {
     },
 }
 
+/// The factor on D of `DragModel::RotorSpeed`: the mean of Omega_i / Omega_hover over the
+/// rotors, from the sum of sqrt(f_i) (rotor speed is proportional to sqrt(thrust)).
+#[inline]
+pub(crate) fn rotor_speed_drag_scale(sqrt_thrust_sum: f64, sqrt_f_hover: f64) -> f64 {
+    sqrt_thrust_sum / (4.0 * sqrt_f_hover)
+}
+
 /// The rotor-drag acceleration -R D R^T v_air of P (2), with D scaled by `scale`.
 #[inline]
 pub(crate) fn drag_acceleration(r: &crate::frames::Mat3, v_air_body: &Vec3, drag: &Vec3, scale: f64) -> Vec3 {
@@ -89,8 +96,7 @@ pub(crate) fn derivative(x: &RawState, u: &Inputs<'_>) -> Derivative {
             });
             let scale = match u.drag_model {
                 DragModel::Constant => 1.0,
-                // Mean of Omega_i / Omega_hover over the rotors.
-                DragModel::RotorSpeed => sqrt_sum / (4.0 * sqrt_f_hover),
+                DragModel::RotorSpeed => rotor_speed_drag_scale(sqrt_sum, *sqrt_f_hover),
             };
             (total / u.mass, tau, scale, f_dot, tau_g)
         }
