@@ -91,13 +91,16 @@ fn next_step_autoreset_resets_on_the_step_after_the_end() {
     assert_eq!(outs[steps].reward, vec![0.0, 0.0]);
     assert_eq!(outs[steps].truncated, vec![0, 0]);
     assert!(outs[steps].t.iter().all(|t| *t == 0.0));
+    // The ending step applied a command; the resetting step applied none.
+    assert!(outs[steps - 1].command[0] > 0.0 && outs[steps - 1].command[4] > 0.0);
+    assert_eq!(outs[steps].command, vec![0.0; 8]);
 }
 
 #[test]
 fn same_step_autoreset_returns_the_final_observation_separately() {
     let s = scenario("", 0.2);
     let steps = s.total_steps();
-    let mut batch = TrackEnvBatch::new(s, 1, 0, AutoresetMode::SameStep);
+    let mut batch = TrackEnvBatch::new(s.clone(), 1, 0, AutoresetMode::SameStep);
     let mut out = BatchOutput::default();
     batch.reset(None, None, &mut out).expect("reset");
     let outs = run(&mut batch, steps, |_| 0.0);
@@ -106,6 +109,26 @@ fn same_step_autoreset_returns_the_final_observation_separately() {
     assert_ne!(last.final_obs, last.obs);
     assert_eq!(last.t[0], 0.0);
     assert_eq!(outs[steps - 2].final_mask[0], 0);
+    // The info describes the new episode except the command: the ending step's own, as the
+    // same episode without autoreset applies it.
+    let mut plain = TrackEnvBatch::new(s, 1, 0, AutoresetMode::Disabled);
+    plain.reset(None, None, &mut out).expect("reset");
+    let plain_outs = run(&mut plain, steps, |_| 0.0);
+    assert_eq!(last.command, plain_outs[steps - 1].command);
+    assert_ne!(last.command, vec![0.0; 4]);
+}
+
+#[test]
+fn reset_reports_a_zero_command() {
+    let s = scenario("", 1.0);
+    let mut batch = TrackEnvBatch::new(s, 2, 0, AutoresetMode::NextStep);
+    let mut out = BatchOutput::default();
+    batch.reset(None, None, &mut out).expect("reset");
+    assert_eq!(out.command, vec![0.0; 8]);
+    batch.step(&[0.5; 8], &mut out).expect("step");
+    assert!(out.command[0] > 0.0, "c_cmd of a flying step is positive");
+    batch.reset(None, None, &mut out).expect("reset");
+    assert_eq!(out.command, vec![0.0; 8]);
 }
 
 #[test]

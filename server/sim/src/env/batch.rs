@@ -92,6 +92,8 @@ pub struct BatchOutput {
     pub crash: Vec<u8>,
     /// Privileged truth, N x 10.
     pub privileged: Vec<f32>,
+    /// The rate command applied in the step, N x 4 (see `StepInfo::command`; zero on reset).
+    pub command: Vec<f32>,
     /// SAME_STEP: last observation of the ended episode, N x obs_len (zero elsewhere).
     pub final_obs: Vec<f32>,
     /// 1 where `final_obs` holds an ended episode's last observation.
@@ -162,6 +164,7 @@ impl TrackEnvBatch {
         out.e_p.resize(n, 0.0);
         out.crash.resize(n, 0);
         out.privileged.resize(n * 10, 0.0);
+        out.command.resize(n * 4, 0.0);
         out.final_obs.resize(n * d, 0.0);
         out.final_mask.resize(n, 0);
         out.reset_mask.resize(n, 0);
@@ -275,7 +278,9 @@ fn step_one(
     if mode == AutoresetMode::SameStep && done {
         final_obs.copy_from_slice(obs);
         let info = env.reset(None, obs);
-        // The step's own flags and reward stay; its info describes the new episode.
+        // The step's own flags, reward and applied command stay; the rest of its info
+        // describes the new episode.
+        let info = StepInfo { command: result.info.command, ..info };
         return EnvOut { result: StepResult { info, ..result }, ended: true, reset: true };
     }
     *ended = done;
@@ -287,4 +292,5 @@ fn write_info(out: &mut BatchOutput, i: usize, info: &StepInfo) {
     out.e_p[i] = info.e_p;
     out.crash[i] = info.crash;
     out.privileged[i * 10..(i + 1) * 10].copy_from_slice(&info.privileged);
+    out.command[i * 4..(i + 1) * 4].copy_from_slice(&info.command);
 }

@@ -26,6 +26,13 @@ pub struct StepInfo {
     pub crash: u8,
     /// True plant parameters and wind, in `PRIVILEGED_NAMES` order.
     pub privileged: [f32; 10],
+    /// The rate command sent to the plant in the step: (c_cmd m/s^2, w_des x, y, z rad/s),
+    /// after the action's residual or ctbr mapping (in `none` mode the baseline's), so that
+    /// clients can measure control effort in every action mode. It is the command as sent:
+    /// latency, the rate loop and mixer saturation act on it afterwards. Zero after
+    /// a reset (no step taken). In same-step autoreset, where the ending step's other fields
+    /// describe the new episode, this one stays the ending step's own command.
+    pub command: [f32; 4],
 }
 
 /// What one step returns besides the observation.
@@ -134,6 +141,7 @@ impl TrackEnv {
         };
         let cmd = self.command(&a, &nominal.command);
         self.last_record = Some(self.flight.apply(cmd));
+        let command = [cmd.c_cmd, cmd.w_des.x, cmd.w_des.y, cmd.w_des.z].map(|x| x as f32);
         self.steps += 1;
 
         let s = *self.flight.plant().state();
@@ -155,7 +163,7 @@ impl TrackEnv {
             reward: reward as f32,
             terminated,
             truncated: !terminated && self.steps >= self.max_steps,
-            info: self.info(),
+            info: StepInfo { command, ..self.info() },
         }
     }
 
@@ -222,6 +230,7 @@ impl TrackEnv {
         debug_assert_eq!(k, self.obs_len);
     }
 
+    /// The info of the current state; `command` is zero (a step fills it in).
     fn info(&self) -> StepInfo {
         let plant = self.flight.plant();
         let p = plant.params();
@@ -247,7 +256,13 @@ impl TrackEnv {
             wind.z,
         ]
         .map(|x| x as f32);
-        StepInfo { t: plant.time() as f32, e_p: (s.p - self.flight.reference_now().p).norm() as f32, crash, privileged }
+        StepInfo {
+            t: plant.time() as f32,
+            e_p: (s.p - self.flight.reference_now().p).norm() as f32,
+            crash,
+            privileged,
+            command: [0.0; 4],
+        }
     }
 
     /// The record of the last step taken (state and command at its start) and its reward;
@@ -265,5 +280,70 @@ impl TrackEnv {
     /// Whether the current episode has ended (crash or end of scenario).
     pub fn done(&self) -> bool {
         self.flight.crashed().is_some() || self.steps >= self.max_steps
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scenario(action_mode: &str) -> Arc<Scenario> {
+        let text = format!(
+            "name = \"t\"\n[run]\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n\
+             [env]\naction_mode = \"{action_mode}\"\n"
+        );
+        Arc::new(Scenario::from_toml(&text, "test").expect("valid"))
+    }
+
+    /// An action sweeping [-1, 1] differently per element, so every residual bound is used.
+    fn action(k: usize) -> [f32; 4] {
+        std::array::from_fn(|i| ((k * (i + 2)) as f32 * 0.31).sin())
+    }
+
+    #[test]
+    fn residual_command_is_the_observed_nominal_plus_the_scaled_action() {
+        let s = scenario("residual");
+        let b = s.env.residual;
+        let bounds = [b.collective, b.rates[0], b.rates[1], b.rates[2]];
+        let mut env = TrackEnv::new(s, 3);
+        let d = env.observation_len();
+        let mut obs = vec![0.0; d];
+        assert_eq!(env.reset(None, &mut obs).command, [0.0; 4], "no step taken yet");
+        for k in 0..50 {
+            // The last four entries are nominal_c_cmd, nominal_w_x..z: the baseline's command
+            // for the estimate this observation shows, which the next step corrects.
+            let nominal: [f32; 4] = std::array::from_fn(|i| obs[d - 4 + i]);
+            let a = action(k);
+            let command = env.step(&a, &mut obs).info.command;
+            for i in 0..4 {
+                let expected = f64::from(nominal[i]) + f64::from(a[i]) * bounds[i];
+                // The nominal was rounded to f32 in the observation and the command after the
+                // sum: at most half an f32 ulp each, and the tolerance allows twice that.
+                let tol = f64::from(f32::EPSILON) * (f64::from(nominal[i].abs()) + expected.abs());
+                assert!(
+                    (f64::from(command[i]) - expected).abs() <= tol,
+                    "step {k}, element {i}: command {} against nominal {} + {} x {}",
+                    command[i],
+                    nominal[i],
+                    a[i],
+                    bounds[i]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn none_mode_applies_exactly_the_baseline_command() {
+        let s = scenario("none");
+        let mut baseline = Vec::new();
+        crate::fly(&s, |rec, _| baseline.push(rec.command));
+        let mut env = TrackEnv::new(s.clone(), 0);
+        let mut obs = vec![0.0; env.observation_len()];
+        env.reset(Some(s.seed), &mut obs);
+        for (k, nominal) in baseline.iter().enumerate() {
+            let command = env.step(&action(k), &mut obs).info.command;
+            let expected = [nominal.c_cmd, nominal.w_des.x, nominal.w_des.y, nominal.w_des.z].map(|x| x as f32);
+            assert_eq!(command, expected, "step {k}: the action must be ignored");
+        }
     }
 }
