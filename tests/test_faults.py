@@ -94,7 +94,7 @@ def test_an_oversized_payload_is_refused(conn: quadzen.Connection, good_env: Tra
 
 def test_protocol_version_mismatch_names_both_versions(conn: quadzen.Connection, good_env: TrackEnv) -> None:
     payload = struct.pack("<IQQ", 99, 1, 0)
-    with pytest.raises(quadzen.VersionMismatch, match=r"version 99.*version 1"):
+    with pytest.raises(quadzen.VersionMismatch, match=rf"version 99.*version {_wire.PROTOCOL_VERSION}\b"):
         conn.request("step", payload)
     still_serves(conn, good_env)
 

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 
 F32 = npt.NDArray[np.float32]
 U8 = npt.NDArray[np.uint8]
@@ -190,8 +190,9 @@ class MakeReply:
 
 @dataclass(slots=True)
 class BatchReply:
-    """One row per env; every array is a read-only view into the reply bytes. ``final_obs``
-    and ``final_mask`` are empty unless the handle autoresets on the same step."""
+    """One row per env; every array is a read-only view into the reply bytes. ``command`` is
+    N x 4 (c_cmd, w_des x, y, z applied in the step). ``final_obs`` and ``final_mask`` are
+    empty unless the handle autoresets on the same step."""
 
     num_envs: int
     obs_len: int
@@ -203,6 +204,7 @@ class BatchReply:
     e_p: F32
     crash: U8
     privileged: F32
+    command: F32
     final_obs: F32
     final_mask: U8
     reset_mask: U8
@@ -262,13 +264,19 @@ def decode_batch_reply(buf: bytes) -> BatchReply:
         e_p=r.f32s(),
         crash=r.u8s(),
         privileged=r.f32s(),
+        command=r.f32s(),
         final_obs=r.f32s(),
         final_mask=r.u8s(),
         reset_mask=r.u8s(),
     )
     r.done("batch reply")
     n, d = out.num_envs, out.obs_len
-    if out.obs.size != n * d or out.reward.size != n or out.final_obs.size not in (0, n * d):
+    if (
+        out.obs.size != n * d
+        or out.reward.size != n
+        or out.command.size != 4 * n
+        or out.final_obs.size not in (0, n * d)
+    ):
         raise WireError(f"batch reply arrays do not match {n} envs x {d} observations")
     return out
 

@@ -20,4 +20,5 @@ pub use messages::{
 };
 
 /// The protocol version. Every request carries it first; the server refuses other versions.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// Version 2 added `BatchReply::command`.
+pub const PROTOCOL_VERSION: u32 = 2;

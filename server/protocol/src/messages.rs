@@ -143,6 +143,10 @@ pub struct BatchReply {
     pub crash: Vec<u8>,
     /// N x P privileged truth (`MakeReply::privileged_names`).
     pub privileged: Vec<f32>,
+    /// N x 4 rate commands applied in the step: c_cmd (m/s^2), w_des x, y, z (rad/s), after
+    /// the action mapping, in every action mode. Zero where the env was reset without a step;
+    /// in same-step autoreset an ending env's row is the ending step's command.
+    pub command: Vec<f32>,
     /// N x D last observations of episodes that ended this step, in same-step autoreset;
     /// empty in the other modes.
     pub final_obs: Vec<f32>,
@@ -192,6 +196,8 @@ pub struct BatchReplyRef<'a> {
     pub crash: &'a [u8],
     /// See [`BatchReply::privileged`].
     pub privileged: &'a [f32],
+    /// See [`BatchReply::command`].
+    pub command: &'a [f32],
     /// See [`BatchReply::final_obs`].
     pub final_obs: &'a [f32],
     /// See [`BatchReply::final_mask`].

@@ -104,6 +104,7 @@ fn golden_vectors_of_every_message() {
             e_p: vec![0.01, 0.02],
             crash: vec![0, 3],
             privileged: vec![0.61, 0.468, 0.61, 0.5],
+            command: vec![9.81, 0.25, -0.5, 0.125, 0.0, 0.0, 0.0, 0.0],
             final_obs: vec![0.0, 0.0, 0.0, 9.0, 8.0, 7.0],
             final_mask: vec![0, 1],
             reset_mask: vec![0, 1],

@@ -242,7 +242,7 @@ impl Server {
 
 fn batch_reply(batch: &TrackEnvBatch, out: &BatchOutput) -> Vec<u8> {
     // Only same-step autoreset has final observations; elsewhere they would be all zeros and,
-    // at 1024 envs, 42 % of the reply.
+    // at 1024 envs, 40 % of the reply.
     let same_step = batch.autoreset() == AutoresetMode::SameStep;
     let (final_obs, final_mask): (&[f32], &[u8]) =
         if same_step { (&out.final_obs, &out.final_mask) } else { (&[], &[]) };
@@ -257,6 +257,7 @@ fn batch_reply(batch: &TrackEnvBatch, out: &BatchOutput) -> Vec<u8> {
         e_p: &out.e_p,
         crash: &out.crash,
         privileged: &out.privileged,
+        command: &out.command,
         final_obs,
         final_mask,
         reset_mask: &out.reset_mask,
