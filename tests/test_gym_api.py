@@ -23,6 +23,14 @@ radius = 1.8
 speed = 4.0
 """
 
+NOMINAL = ("nominal_c_cmd", "nominal_w_x", "nominal_w_y", "nominal_w_z")
+# The default [env.residual] bounds: a = 1 adds these to (c_cmd, w_des x, y, z).
+RESIDUAL_BOUNDS = np.array([2.0, 1.5, 1.5, 1.0])
+
+
+def nominal_index(names: list[str]) -> list[int]:
+    return [names.index(n) for n in NOMINAL]
+
 
 def test_gymnasium_check_env_passes_on_the_single_env(conn: quadzen.Connection) -> None:
     env = gymnasium.make("quadzen/Track-v0", scenario="circle", connection=conn)
@@ -74,6 +82,8 @@ def test_make_vec_gives_the_native_vector_env(conn: quadzen.Connection) -> None:
     assert reward.shape == (5,) and reward.dtype == np.float32
     assert term.dtype == np.bool_ and trunc.dtype == np.bool_
     assert info["privileged"].shape == (5, len(envs.privileged_names)) and info["_e_p"].all()
+    assert info["command"].shape == (5, 4) and info["command"].dtype == np.float32
+    assert info["_command"].all()
     assert envs.observation_space.shape == (5, *envs.single_observation_space.shape)
     envs.close()
 
@@ -98,23 +108,28 @@ def test_next_step_autoreset(conn: quadzen.Connection) -> None:
         assert not (term | trunc).any()
     _, _, term, trunc, info = envs.step(zeros)
     assert trunc.all() and not term.any()
+    assert np.all(info["command"][:, 0] > 0), "the ending step applied a command"
     _, reward, term, trunc, info = envs.step(zeros)
     assert not (term | trunc).any() and np.all(reward == 0) and np.all(info["t"] == 0)
+    np.testing.assert_array_equal(info["command"], 0, err_msg="a resetting step applies none")
     envs.close()
 
 
 def test_same_step_autoreset_puts_the_last_observation_in_info(conn: quadzen.Connection) -> None:
     envs = TrackVectorEnv(2, SHORT_TOML, connection=conn, autoreset_mode=AutoresetMode.SAME_STEP)
     assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
-    envs.reset(seed=0)
+    obs, _ = envs.reset(seed=0)
     zeros = np.zeros((2, 4), np.float32)
     for _ in range(10):
-        _, _, _, _, info = envs.step(zeros)
+        obs, _, _, _, info = envs.step(zeros)
         assert not info["_final_obs"].any()
+    nominal = obs[:, nominal_index(envs.observation_names)].copy()
     obs, _, _, trunc, info = envs.step(zeros)
     assert trunc.all() and info["_final_obs"].all()
     assert np.all(info["t"] == 0), "obs and info already belong to the new episode"
     assert not np.array_equal(info["final_obs"], obs)
+    # ...except the command: the ending step's own, a zero residual on the last nominal.
+    np.testing.assert_array_equal(info["command"], nominal)
     envs.close()
 
 
@@ -141,6 +156,45 @@ def test_zero_residual_flies_the_baseline(conn: quadzen.Connection) -> None:
         _, _, _, _, ir = residual.step(np.zeros(4, np.float32))
         _, _, _, _, ib = baseline.step(np.ones(4, np.float32))
         assert ir["e_p"] == ib["e_p"]
+    residual.close()
+    baseline.close()
+
+
+def test_info_command_is_the_observed_nominal_plus_the_scaled_residual(
+    conn: quadzen.Connection,
+) -> None:
+    env = TrackEnv("circle", connection=conn)
+    index = nominal_index(env.observation_names)
+    obs, info = env.reset(seed=0)
+    assert info["command"].shape == (4,) and info["command"].dtype == np.float32
+    np.testing.assert_array_equal(info["command"], 0, err_msg="no step taken after a reset")
+    rng = np.random.default_rng(1)
+    for _ in range(60):
+        nominal = obs[index]
+        action = rng.uniform(-1, 1, 4).astype(np.float32)
+        obs, _, term, trunc, info = env.step(action)
+        expected = nominal.astype(np.float64) + action.astype(np.float64) * RESIDUAL_BOUNDS
+        # float32 precision: the nominal was rounded in the observation, the command after
+        # the sum (half an ulp each; one ulp each allowed).
+        tol = np.spacing(np.abs(nominal)) + np.spacing(np.abs(expected).astype(np.float32))
+        assert np.all(np.abs(info["command"] - expected) <= tol), (info["command"], expected)
+        if term or trunc:
+            break
+    env.close()
+
+
+def test_none_mode_reports_the_baseline_command(conn: quadzen.Connection) -> None:
+    # No nominal in the observation here: a zero residual on the same seed applies exactly the
+    # baseline's command.
+    residual = TrackEnv("circle", connection=conn)
+    baseline = TrackEnv("circle", connection=conn, action_mode="none")
+    residual.reset(seed=0)
+    baseline.reset(seed=0)
+    for _ in range(100):
+        _, _, _, _, ir = residual.step(np.zeros(4, np.float32))
+        _, _, _, _, ib = baseline.step(np.ones(4, np.float32))
+        np.testing.assert_array_equal(ib["command"], ir["command"])
+    assert ib["command"][0] > 0
     residual.close()
     baseline.close()
 

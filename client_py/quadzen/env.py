@@ -79,8 +79,11 @@ class TrackEnv(gym.Env[ObsType, ActType]):
     - Truncation: the scenario's end (warm-up plus duration).
 
     ``info``: ``t`` (simulated time, s), ``e_p`` (true |E_p|, m), ``crash`` (0 none, 1 ground,
-    2 box, 3 position error, 4 diverged) and ``privileged`` (true mass, drag, k_h, motor time
-    constant, latency, wind; names in ``privileged_names``) for asymmetric critics. No
+    2 box, 3 position error, 4 diverged), ``privileged`` (true mass, drag, k_h, motor time
+    constant, latency, wind; names in ``privileged_names``) for asymmetric critics, and
+    ``command``: the rate command applied to the plant in the step, float32
+    ``(c_cmd m/s^2, w_des x, y, z rad/s)`` after the action's mapping (in ``none`` mode the
+    baseline's), for measuring control effort in any action mode; zero after ``reset``. No
     wall-clock values.
 
     ## Arguments
@@ -154,6 +157,7 @@ class TrackEnv(gym.Env[ObsType, ActType]):
             "e_p": float(r.e_p[0]),
             "crash": int(r.crash[0]),
             "privileged": r.privileged,
+            "command": r.command,
         }
 
     def reset(

@@ -36,8 +36,11 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     observation in ``info["final_obs"]`` (mask ``info["_final_obs"]``); ``DISABLED`` leaves
     ended envs to ``reset(options={"reset_mask": mask})``.
 
-    ``info`` holds arrays with one row per env: ``t``, ``e_p``, ``crash`` and ``privileged``
-    (N x P, names in ``privileged_names``), each with its ``_name`` mask as Gymnasium expects.
+    ``info`` holds arrays with one row per env: ``t``, ``e_p``, ``crash``, ``privileged``
+    (N x P, names in ``privileged_names``) and ``command`` (N x 4, the rate command applied in
+    the step: c_cmd, w_des x, y, z; zero for an env reset without a step), each with its
+    ``_name`` mask as Gymnasium expects. In ``SAME_STEP`` the info of an env whose episode
+    ended describes the new episode, except ``command``: the ending step's own.
     Returned arrays are read-only views of the server's reply (no copies).
 
     Viewing: ``render_mode="human"`` or ``rerun="save:PATH.rrd"`` as for the single env; the
@@ -101,6 +104,7 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             "e_p": r.e_p,
             "crash": r.crash,
             "privileged": r.privileged.reshape(n, -1),
+            "command": r.command.reshape(n, 4),
         }
         for k in list(info):
             info[f"_{k}"] = self._all
