@@ -112,6 +112,8 @@ def encode_make(
     autoreset: int,
     viewer: str = "",
     view_envs: list[int] | None = None,
+    view_run: str = "",
+    recording_id: str = "",
 ) -> bytes:
     envs = np.asarray(view_envs or [], dtype="<u4")
     return b"".join(
@@ -125,6 +127,8 @@ def encode_make(
             _str(viewer),
             struct.pack("<Q", envs.size),
             envs.tobytes(),
+            _str(view_run),
+            _str(recording_id),
         ]
     )
 

@@ -76,6 +76,8 @@ def test_requests_encode_to_the_rust_bytes() -> None:
             autoreset=e["autoreset"],
             viewer=e["viewer"],
             view_envs=e["view_envs"],
+            view_run=e["view_run"],
+            recording_id=e["recording_id"],
         )
         == raw
     )

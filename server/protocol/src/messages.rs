@@ -52,6 +52,13 @@ pub struct MakeRequest {
     pub viewer: String,
     /// Indices of the envs to view (empty with a viewer: env 0).
     pub view_envs: Vec<u32>,
+    /// The `<run>` name of the viewed envs in the entity tree: empty for `env<i>`; otherwise
+    /// 1 to 64 of `[A-Za-z0-9_.-]`, used as is for one viewed env and as `<view_run>-env<i>`
+    /// for several.
+    pub view_run: String,
+    /// The rerun recording id of this handle's recording: empty for a fresh one. Handles that
+    /// share an id log into one recording once their files are merged.
+    pub recording_id: String,
 }
 
 /// A flat float32 Box space.

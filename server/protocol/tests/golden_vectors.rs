@@ -61,6 +61,8 @@ fn golden_vectors_of_every_message() {
             autoreset: 1,
             viewer: "save=/tmp/flight.rrd".into(),
             view_envs: vec![0, 2],
+            view_run: "drag-aware".into(),
+            recording_id: "compare-0001".into(),
         },
     );
     write(
