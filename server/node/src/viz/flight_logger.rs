@@ -56,17 +56,18 @@ const SERIES: [Series; 17] = [
 pub const SIM_TIME: &str = "sim_time";
 pub const EPISODE: &str = "episode";
 
-/// Colours of the paper's Fig. 4-7: no drag blue, circle-identified red, lemniscate yellow.
-pub fn color_for(run: &str, index: usize) -> [u8; 3] {
+/// The colours of runs without a fixed one, taken in turn.
+const PALETTE: [[u8; 3]; 6] =
+    [[44, 160, 44], [148, 103, 189], [140, 86, 75], [227, 119, 194], [23, 190, 207], [188, 189, 34]];
+
+/// Colours of the paper's Fig. 4-7: no drag blue, circle-identified (and `fly`'s drag-aware)
+/// red, lemniscate yellow. Other runs take palette slot `slot`.
+pub fn color_for(run: &str, slot: usize) -> [u8; 3] {
     match run {
         "no-drag" => [31, 119, 180],
-        "circle-id" => [214, 39, 40],
+        "circle-id" | "drag-aware" => [214, 39, 40],
         "lemniscate-id" => [230, 171, 2],
-        _ => {
-            const PALETTE: [[u8; 3]; 6] =
-                [[44, 160, 44], [148, 103, 189], [140, 86, 75], [227, 119, 194], [23, 190, 207], [188, 189, 34]];
-            PALETTE[index % PALETTE.len()]
-        }
+        _ => PALETTE[slot % PALETTE.len()],
     }
 }
 
