@@ -32,7 +32,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     let scenarios: Vec<Scenario> = names.iter().map(|n| scenarios::load(n)).collect::<Result<_>>()?;
 
     let recording = match &args.viewer.rerun {
-        Some(sink) => viz::open(sink, "quadzen eval")?,
+        Some(sink) => viz::open(sink, "quadzen eval", None)?,
         None => None,
     };
     if let Some(rec) = &recording {

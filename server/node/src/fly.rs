@@ -30,7 +30,7 @@ pub fn run(args: &FlyArgs) -> Result<()> {
     let mut bins = SpeedBins::default();
     let mut io_error = None;
     let mut logger = match &args.viewer.rerun {
-        Some(sink) => match viz::open(sink, "quadzen fly")? {
+        Some(sink) => match viz::open(sink, "quadzen fly", None)? {
             Some(rec) => {
                 let run = run_label(&scenario);
                 viz::log_scene(&rec, &scenario.name, &scenario.reference, scenario.warmup + scenario.duration)?;

@@ -133,6 +133,8 @@ impl Server {
                 ));
             }
         };
+        // Checked even without a viewer, so a name is refused the same way whether viewing is on.
+        view::check_names(&req.view_run, &req.recording_id).map_err(|e| ErrorReply::new(ErrorCode::Malformed, e))?;
         let (text, source) = if req.inline == 1 {
             (req.scenario.clone(), "inline scenario".to_string())
         } else {
@@ -160,8 +162,13 @@ impl Server {
         let (viewers, viewer_status) = if req.viewer.is_empty() {
             (Vec::new(), String::new())
         } else {
-            view::open(&req.viewer, &req.view_envs, &scenario, n)
-                .map_err(|e| ErrorReply::new(ErrorCode::Malformed, format!("{e:#}")))?
+            let view = view::ViewRequest {
+                spec: &req.viewer,
+                envs: &req.view_envs,
+                run: &req.view_run,
+                recording_id: &req.recording_id,
+            };
+            view::open(&view, &scenario, n).map_err(|e| ErrorReply::new(ErrorCode::Malformed, format!("{e:#}")))?
         };
         let batch = TrackEnvBatch::new(scenario.clone(), n, req.seed, autoreset);
         let reply_tail = MakeReply {

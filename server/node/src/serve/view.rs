@@ -12,15 +12,77 @@ pub struct EnvViewer {
     logger: FlightLogger,
 }
 
-/// Opens the viewer `spec` for envs `envs` (env 0 when empty). `Ok((vec![], message))` when no
-/// viewer could be reached: the envs run without viewing and the client is told why.
-pub fn open(spec: &str, envs: &[u32], scenario: &Scenario, num_envs: usize) -> Result<(Vec<EnvViewer>, String)> {
+/// Longest `view_run`, in characters.
+const MAX_VIEW_RUN: usize = 64;
+/// Longest `recording_id`, in bytes.
+const MAX_RECORDING_ID: usize = 256;
+
+/// What a `make` request asks to view, as it came.
+pub struct ViewRequest<'a> {
+    /// The sink: `spawn`, `connect[=URL]` or `save=PATH.rrd`.
+    pub spec: &'a str,
+    /// The envs to view (env 0 when empty).
+    pub envs: &'a [u32],
+    /// The `<run>` name; empty for `env<i>`.
+    pub run: &'a str,
+    /// The rerun recording id; empty for a fresh one.
+    pub recording_id: &'a str,
+}
+
+/// Checks `view_run` and `recording_id` of a `make` request; the message names the field.
+pub fn check_names(view_run: &str, recording_id: &str) -> Result<(), String> {
+    // Only ASCII passes, so bytes are characters. These characters need no escaping in a
+    // rerun entity path.
+    if !view_run.is_empty()
+        && (view_run.len() > MAX_VIEW_RUN || !view_run.chars().all(|c| c.is_ascii_alphanumeric() || "_.-".contains(c)))
+    {
+        return Err(format!(
+            "view_run {:?}: expected 1 to {MAX_VIEW_RUN} characters of A-Z, a-z, 0-9, `_`, `.`, `-` (or empty for env<i>)",
+            view_run.chars().take(MAX_VIEW_RUN + 1).collect::<String>()
+        ));
+    }
+    // `world/<scene>/reference` holds the reference path; a run of that name would mix into it.
+    if view_run == "reference" {
+        return Err("view_run \"reference\": reserved for the reference path; choose another name".into());
+    }
+    if recording_id.len() > MAX_RECORDING_ID || recording_id.chars().any(char::is_control) {
+        return Err(format!(
+            "recording_id: expected at most {MAX_RECORDING_ID} bytes without control characters (or empty for a fresh id), got {} bytes",
+            recording_id.len()
+        ));
+    }
+    Ok(())
+}
+
+/// The `<run>` name of viewed env `env` when `count` envs are viewed: `env<i>` unnamed, the
+/// name itself for one env, `<name>-env<i>` for several.
+fn run_name(view_run: &str, env: usize, count: usize) -> String {
+    match (view_run.is_empty(), count) {
+        (true, _) => format!("env{env}"),
+        (false, 1) => view_run.to_string(),
+        (false, _) => format!("{view_run}-env{env}"),
+    }
+}
+
+/// The palette slot of the `k`-th viewed env: named runs start at a slot of their name, so
+/// handles that each view one env under different names differ in colour.
+fn color_slot(view_run: &str, k: usize) -> usize {
+    if view_run.is_empty() { k } else { viz::name_slot(view_run) + k }
+}
+
+/// Opens the viewer `req.spec` for envs `req.envs` (env 0 when empty), with names already
+/// passed by [`check_names`]. `Ok((vec![], message))` when no viewer could be reached: the
+/// envs run without viewing and the client is told why.
+pub fn open(req: &ViewRequest<'_>, scenario: &Scenario, num_envs: usize) -> Result<(Vec<EnvViewer>, String)> {
+    let spec = req.spec;
     let sink: Sink = spec.parse().map_err(|e: String| anyhow::anyhow!("viewer {e}"))?;
-    let indices: Vec<usize> = if envs.is_empty() { vec![0] } else { envs.iter().map(|&i| i as usize).collect() };
+    let indices: Vec<usize> =
+        if req.envs.is_empty() { vec![0] } else { req.envs.iter().map(|&i| i as usize).collect() };
     if let Some(bad) = indices.iter().find(|&&i| i >= num_envs) {
         anyhow::bail!("view_envs: env {bad} does not exist in a handle of {num_envs} envs");
     }
-    let Some(rec) = viz::open(&sink, "quadzen serve")? else {
+    let recording_id = (!req.recording_id.is_empty()).then_some(req.recording_id);
+    let Some(rec) = viz::open(&sink, "quadzen serve", recording_id)? else {
         return Ok((Vec::new(), format!("no rerun viewer reachable for `{spec}`; the envs run without viewing")));
     };
     let scene = scenario.name.clone();
@@ -30,8 +92,9 @@ pub fn open(spec: &str, envs: &[u32], scenario: &Scenario, num_envs: usize) -> R
         .iter()
         .enumerate()
         .map(|(k, &env)| {
-            let run = format!("env{env}");
-            FlightLogger::new(&rec, &scene, &run, viz::color_for(&run, k), &scenario.plant.vehicle, k == 0)
+            let run = run_name(req.run, env, indices.len());
+            let color = viz::color_for(&run, color_slot(req.run, k));
+            FlightLogger::new(&rec, &scene, &run, color, &scenario.plant.vehicle, k == 0)
                 .map(|logger| EnvViewer { env, logger })
         })
         .collect::<Result<Vec<_>>>()?;
@@ -63,4 +126,57 @@ pub fn after_reset(viewers: &mut [EnvViewer], out: &BatchOutput) -> Result<()> {
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn runs_are_env_i_unless_named_then_the_name_or_name_env_i() {
+        assert_eq!(run_name("", 3, 1), "env3");
+        assert_eq!(run_name("", 0, 2), "env0");
+        assert_eq!(run_name("alpha", 3, 1), "alpha");
+        assert_eq!(run_name("alpha", 0, 2), "alpha-env0");
+        assert_eq!(run_name("alpha", 1, 2), "alpha-env1");
+    }
+
+    #[test]
+    fn view_run_is_empty_or_1_to_64_safe_characters() {
+        for ok in ["", "a", "alpha", "ppo_seed-3.v2", &"x".repeat(64)] {
+            assert_eq!(check_names(ok, ""), Ok(()), "{ok}");
+        }
+        for bad in ["a/b", "a b", "é", "a\\b", "reference", &"x".repeat(65)] {
+            let err = check_names(bad, "").expect_err(bad);
+            assert!(err.starts_with("view_run"), "{err}");
+        }
+    }
+
+    #[test]
+    fn recording_id_is_short_and_printable() {
+        assert_eq!(check_names("", "0f8e2c1a-7d44-4c8e-9b0b-3b1d2c4e5f60"), Ok(()));
+        for bad in ["a\nb".to_string(), "x".repeat(257)] {
+            let err = check_names("", &bad).expect_err("refused");
+            assert!(err.starts_with("recording_id"), "{err}");
+        }
+    }
+
+    #[test]
+    fn fixed_colours_stay_and_named_runs_spread_over_the_palette() {
+        assert_eq!(viz::color_for("no-drag", color_slot("no-drag", 0)), [31, 119, 180]);
+        assert_eq!(viz::color_for("drag-aware", color_slot("drag-aware", 0)), [214, 39, 40]);
+        assert_eq!(viz::color_for("circle-id", 5), [214, 39, 40]);
+        // Unnamed envs of one handle take the palette in turn.
+        assert_ne!(viz::color_for("env0", color_slot("", 0)), viz::color_for("env1", color_slot("", 1)));
+        // Named runs, one env each, do not all take the first slot.
+        let names = ["alpha", "beta", "gamma", "delta", "ppo", "sac", "td3", "residual"];
+        let colours: std::collections::HashSet<[u8; 3]> =
+            names.iter().map(|n| viz::color_for(n, color_slot(n, 0))).collect();
+        assert!(colours.len() > 2, "{colours:?}");
+        // A handle viewing several envs of one name gives each its own colour.
+        assert_ne!(
+            viz::color_for("alpha-env0", color_slot("alpha", 0)),
+            viz::color_for("alpha-env1", color_slot("alpha", 1))
+        );
+    }
 }

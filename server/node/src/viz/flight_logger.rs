@@ -71,6 +71,13 @@ pub fn color_for(run: &str, slot: usize) -> [u8; 3] {
     }
 }
 
+/// A palette slot that depends on `name` only (FNV-1a), so runs named by separate handles,
+/// each with one env, do not all take the first colour, and a name keeps its colour.
+pub fn name_slot(name: &str) -> usize {
+    let hash = name.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3));
+    (hash % PALETTE.len() as u64) as usize
+}
+
 fn err(what: &'static str) -> impl Fn(rerun::RecordingStreamError) -> anyhow::Error {
     move |e| anyhow!("rerun: logging {what}: {e}")
 }

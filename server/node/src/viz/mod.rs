@@ -8,5 +8,5 @@ mod sink;
 mod vehicle_model;
 
 pub use blueprint::send as send_blueprint;
-pub use flight_logger::{FlightLogger, color_for, log_scene};
+pub use flight_logger::{FlightLogger, color_for, log_scene, name_slot};
 pub use sink::{Sink, open};

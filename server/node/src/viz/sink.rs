@@ -39,10 +39,20 @@ impl FromStr for Sink {
     }
 }
 
-/// Opens a recording stream for `sink`. `Ok(None)` means no viewer could be reached: the
-/// message has been logged and the caller flies on without viewing.
-pub fn open(sink: &Sink, application: &'static str) -> Result<Option<rerun::RecordingStream>> {
-    let builder = rerun::RecordingStreamBuilder::new(application);
+/// Opens a recording stream for `sink`, under `recording_id` if given (a fresh id otherwise).
+/// `Ok(None)` means no viewer could be reached: the message has been logged and the caller
+/// flies on without viewing.
+pub fn open(
+    sink: &Sink,
+    application: &'static str,
+    recording_id: Option<&str>,
+) -> Result<Option<rerun::RecordingStream>> {
+    let mut builder = rerun::RecordingStreamBuilder::new(application);
+    if let Some(id) = recording_id {
+        // Streams sharing an id are parts of one recording: a viewer, or `rerun rrd merge`,
+        // puts them together.
+        builder = builder.recording_id(id);
+    }
     match sink {
         Sink::Save(path) => {
             builder.save(path).map(Some).map_err(|e| anyhow!("cannot write the recording to {}: {e}", path.display()))
@@ -95,6 +105,6 @@ mod tests {
     #[test]
     fn an_unreachable_viewer_is_reported_not_fatal() {
         let sink = Sink::Connect("rerun+http://127.0.0.1:9/proxy".into());
-        assert!(open(&sink, "quadzen-test").expect("not an error").is_none());
+        assert!(open(&sink, "quadzen-test", None).expect("not an error").is_none());
     }
 }
