@@ -59,6 +59,8 @@ class EnvHandle:
         timeout: float,
         viewer: str = "",
         view_envs: Sequence[int] = (),
+        view_run: str | None = None,
+        recording_id: str | None = None,
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -81,6 +83,8 @@ class EnvHandle:
                 autoreset=AUTORESET_CODES[autoreset],
                 viewer=viewer,
                 view_envs=[int(i) for i in view_envs],
+                view_run=view_run or "",
+                recording_id=recording_id or "",
             )
             self.spec = _wire.decode_make_reply(self.connection.request("make", payload))
         except BaseException:

@@ -91,7 +91,7 @@ class TrackEnv(gym.Env[ObsType, ActType]):
     ```python
     gymnasium.make("quadzen/Track-v0", scenario="circle", overrides=None, action_mode=None,
                    seed=None, endpoint=None, connection=None, server_id="local", timeout=10.0,
-                   render_mode=None, rerun=None)
+                   render_mode=None, rerun=None, view_run=None, recording_id=None)
     ```
 
     - ``scenario``: a built-in name (``circle``, ``lemniscate``, ``circle_ramp``,
@@ -106,6 +106,11 @@ class TrackEnv(gym.Env[ObsType, ActType]):
     - ``render_mode="human"``: the server streams the flight to a rerun viewer on this machine,
       started if none is running (rerun-sdk 0.36.3 ships it). ``rerun="save:flight.rrd"``
       saves instead; ``"connect:URL"`` streams to another viewer. See ``docs/viewer.md``.
+    - ``view_run``: the flight's ``<run>`` in rerun's entity tree (``world/<scene>/<run>/...``),
+      1 to 64 of ``[A-Za-z0-9_.-]``; ``env0`` by default. A policy comparison names each policy.
+    - ``recording_id``: the rerun recording id to log under (a fresh one by default). Envs
+      given the same id write parts of one recording: ``rerun rrd merge a.rrd b.rrd > m.rrd``
+      joins their saved files, and a live viewer shows them as one.
 
     ## Version History
 
@@ -127,9 +132,13 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         timeout: float = 10.0,
         render_mode: str | None = None,
         rerun: str | None = None,
+        view_run: str | None = None,
+        recording_id: str | None = None,
     ) -> None:
         self._handle = EnvHandle(
             viewer=viewer_sink(render_mode, rerun),
+            view_run=view_run,
+            recording_id=recording_id,
             num_envs=1,
             scenario=scenario,
             overrides=overrides,

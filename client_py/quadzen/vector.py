@@ -44,7 +44,11 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     Returned arrays are read-only views of the server's reply (no copies).
 
     Viewing: ``render_mode="human"`` or ``rerun="save:PATH.rrd"`` as for the single env; the
-    server logs the envs in ``render_envs`` (the first by default).
+    server logs the envs in ``render_envs`` (the first by default) as runs ``env<i>``.
+    ``view_run="ppo"`` names them instead: ``ppo`` for one viewed env, ``ppo-env<i>`` for
+    several (1 to 64 of ``[A-Za-z0-9_.-]``). ``recording_id`` logs under that rerun recording
+    id rather than a fresh one, so that vector envs of several policies, each saved to its own
+    file, make one recording after ``rerun rrd merge a.rrd b.rrd > m.rrd``.
     """
 
     def __init__(
@@ -63,6 +67,8 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         render_mode: str | None = None,
         rerun: str | None = None,
         render_envs: Sequence[int] = (0,),
+        view_run: str | None = None,
+        recording_id: str | None = None,
     ) -> None:
         mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         self._handle = EnvHandle(
@@ -78,6 +84,8 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             timeout=timeout,
             viewer=viewer_sink(render_mode, rerun),
             view_envs=render_envs,
+            view_run=view_run,
+            recording_id=recording_id,
         )
         spec = self._handle.spec
         self.num_envs = num_envs
