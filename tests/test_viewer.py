@@ -1,6 +1,7 @@
 """Flights saved to .rrd from the CLI and from the Python env, read back with rerun-sdk's own
 reader: the logged data matches the simulator's CSV log, the entity tree is the documented one,
-and an unreachable viewer is a message, not a failure."""
+named runs of several handles merge into one recording, and an unreachable viewer is a
+message, not a failure."""
 
 from __future__ import annotations
 
@@ -8,16 +9,20 @@ import csv
 import os
 import re
 import subprocess
+import sys
+import uuid
 import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pytest
 import rerun.experimental as rx
 
 import quadzen
 from quadzen.env import TrackEnv
+from quadzen.vector import TrackVectorEnv
 
 from conftest import BINARY
 
@@ -166,3 +171,52 @@ def test_cli_logging_rate_is_configurable(tmp_path: Path) -> None:
     p = column(read_rrd(rrd)["/world/hover/drag-aware/vehicle"], "translation")
     stride = np.stack([table["px"], table["py"], table["pz"]], axis=1)[::5]
     np.testing.assert_allclose(p, stride, rtol=0, atol=1e-5)
+
+
+# The viewer CLI that rerun-sdk installs beside the interpreter.
+RERUN_CLI = Path(sys.executable).parent / "rerun"
+
+
+def fly_named(conn: quadzen.Connection, rrd: Path, run: str, recording_id: str, steps: int) -> None:
+    envs = TrackVectorEnv(
+        2, "circle", connection=conn, rerun=f"save:{rrd}", view_run=run, recording_id=recording_id
+    )
+    envs.reset(seed=0)
+    for _ in range(steps):
+        envs.step(np.zeros((2, 4), np.float32))
+    envs.close()
+
+
+def test_named_runs_of_two_handles_merge_into_one_recording(conn: quadzen.Connection, tmp_path: Path) -> None:
+    a, b, merged = tmp_path / "a.rrd", tmp_path / "b.rrd", tmp_path / "m.rrd"
+    recording_id = f"compare-{uuid.uuid4()}"
+    steps = 40
+    fly_named(conn, a, "alpha", recording_id, steps)
+    fly_named(conn, b, "beta", recording_id, steps)
+    assert RERUN_CLI.is_file(), f"rerun-sdk's CLI is not at {RERUN_CLI}"
+    with merged.open("wb") as out:
+        subprocess.run([str(RERUN_CLI), "rrd", "merge", str(a), str(b)], stdout=out, timeout=120, check=True)
+
+    recordings = rx.RrdReader(merged).recordings()
+    assert [r.recording_id for r in recordings] == [recording_id]
+    data = read_rrd(merged)
+    for run in ("alpha", "beta"):
+        p = column(data[f"/world/circle/{run}/vehicle"], "translation")
+        assert p.shape == (steps, 3), run
+    e_p = column(data["/plots/circle/error/alpha/norm"], "scalars")[:, 0]
+    assert e_p.shape == (steps,) and np.all(np.isfinite(e_p))
+    assert not any("/env0/" in path for path in data), "a named run replaces env<i>"
+
+
+def test_an_invalid_view_run_is_refused_naming_it(conn: quadzen.Connection, tmp_path: Path) -> None:
+    rrd = tmp_path / "never.rrd"
+    with pytest.raises(quadzen.MalformedRequest, match="view_run") as err:
+        TrackVectorEnv(2, "circle", connection=conn, rerun=f"save:{rrd}", view_run="a/b")
+    assert "A-Z, a-z, 0-9" in err.value.message
+    assert not rrd.exists(), "refused before the recording was opened"
+    # The server still serves.
+    env = TrackEnv("circle", connection=conn)
+    env.reset(seed=0)
+    _, _, term, _, _ = env.step(np.zeros(4, np.float32))
+    assert not term
+    env.close()
