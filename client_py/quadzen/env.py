@@ -157,6 +157,7 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         self.privileged_names: list[str] = spec.privileged_names
         self.control_dt: float = spec.control_dt
         self.max_episode_steps: int = spec.max_episode_steps
+        self.scenario_name: str = spec.scenario_name
         self.metadata = {"render_modes": ["human"], "render_fps": round(1.0 / spec.control_dt)}
         self.render_mode = render_mode
 

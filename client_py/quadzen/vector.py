@@ -97,6 +97,7 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         self.privileged_names: list[str] = spec.privileged_names
         self.control_dt: float = spec.control_dt
         self.max_episode_steps: int = spec.max_episode_steps
+        self.scenario_name: str = spec.scenario_name
         self.metadata = {
             "autoreset_mode": mode,
             "render_modes": ["human"],
