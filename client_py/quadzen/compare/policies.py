@@ -1,0 +1,163 @@
+"""What flies in a comparison: the flatness baselines, SB3 model files and Python callables."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import zipfile
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+Observations = npt.NDArray[np.float32]
+Actions = npt.NDArray[np.float32]
+ActFn = Callable[[Observations], npt.ArrayLike]
+
+BASELINES = ("no-drag", "drag-aware")
+
+
+class PolicyError(ValueError):
+    """A policy that cannot be loaded, or that answered with unusable actions."""
+
+
+@dataclass(frozen=True)
+class Policy:
+    """A named controller: the env's ``action_mode`` it flies in, the scenario overrides it
+    needs, and ``act`` mapping observations (N x D) to actions (N x 4); ``act`` is None for a
+    baseline, which flies with ``action_mode="none"``."""
+
+    name: str
+    action_mode: str = "residual"
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    act: ActFn | None = None
+    observation_dim: int | None = None
+
+    def actions(self, obs: Observations) -> Actions:
+        """Calls ``act`` and checks its answer: shape (N, 4) and finite."""
+        n = obs.shape[0]
+        if self.act is None:
+            return np.zeros((n, 4), dtype=np.float32)
+        try:
+            a = np.asarray(self.act(obs), dtype=np.float32)
+        except (TypeError, ValueError) as e:
+            raise PolicyError(f"policy {self.name!r}: its actions are not a float array ({e})") from e
+        if a.shape == (4,) and n == 1:
+            a = a.reshape(1, 4)
+        if a.shape != (n, 4):
+            raise PolicyError(
+                f"policy {self.name!r} returned actions of shape {a.shape} for {n} envs; expected ({n}, 4)"
+            )
+        if not np.isfinite(a).all():
+            row = int(np.argwhere(~np.isfinite(a))[0][0])
+            raise PolicyError(f"policy {self.name!r} returned a non-finite action for env {row}: {a[row]}")
+        return a
+
+
+def baseline(variant: str) -> Policy:
+    """The flatness controller alone: ``"no-drag"`` (D = 0) or ``"drag-aware"`` (the
+    scenario's coefficients, P (31)-(38) with TR (34)-(108))."""
+    if variant not in BASELINES:
+        raise PolicyError(f"unknown baseline {variant!r}; expected one of {', '.join(BASELINES)}")
+    overrides = {"controller": {"variant": "no-drag"}} if variant == "no-drag" else {}
+    return Policy(name=variant, action_mode="none", overrides=overrides)
+
+
+def from_callable(name: str, fn: ActFn, action_mode: str = "residual") -> Policy:
+    """A Python callable ``fn(obs: (N, D) float32) -> (N, 4)``."""
+    if not callable(fn):
+        raise PolicyError(f"policy {name!r}: {fn!r} is not callable")
+    return Policy(name=name, action_mode=action_mode, act=fn)
+
+
+def _algorithm(path: Path) -> Any:
+    """The SB3 class that saved ``path``: from the ``config.json`` beside it, else PPO."""
+    import stable_baselines3
+
+    config = path.with_name("config.json")
+    name = "PPO"
+    if config.is_file():
+        try:
+            name = str(json.loads(config.read_text()).get("algorithm", name))
+        except (json.JSONDecodeError, AttributeError) as e:
+            raise PolicyError(f"{config}: not a training config ({e})") from e
+    cls = getattr(stable_baselines3, name, None)
+    if cls is None:
+        raise PolicyError(f"{config}: unknown stable-baselines3 algorithm {name!r}")
+    return cls
+
+
+def _normalizer(path: Path) -> Callable[[Observations], Observations] | None:
+    """The observation normalisation of SB3's ``VecNormalize`` saved beside the model."""
+    stats = path.with_name("vecnormalize.pkl")
+    if not stats.is_file():
+        return None
+    try:
+        with stats.open("rb") as f:
+            vn = pickle.load(f)
+        mean = np.asarray(vn.obs_rms.mean, dtype=np.float64)
+        std = np.sqrt(np.asarray(vn.obs_rms.var, dtype=np.float64) + float(vn.epsilon))
+        clip = float(vn.clip_obs)
+        enabled = bool(vn.norm_obs)
+    except Exception as e:  # unpickling can raise anything
+        raise PolicyError(f"{stats}: not a stable-baselines3 VecNormalize file ({e})") from e
+    if not enabled:
+        return None
+    return lambda obs: np.clip((obs - mean) / std, -clip, clip).astype(np.float32)
+
+
+def from_sb3(path: str | Path, name: str | None = None, deterministic: bool = True) -> Policy:
+    """A stable-baselines3 model file (``model.zip``), flown in residual mode. A
+    ``vecnormalize.pkl`` beside it is applied to the observations, and a ``config.json``
+    (written by ``examples/train_residual.py``) names the algorithm and scenario overrides."""
+    path = Path(path)
+    if not path.is_file():
+        raise PolicyError(f"policy file {path}: no such file")
+    if not zipfile.is_zipfile(path):
+        raise PolicyError(
+            f"policy file {path}: not a stable-baselines3 model (expected a .zip that SB3 saved)"
+        )
+    cls = _algorithm(path)
+    try:
+        model = cls.load(str(path), device="cpu")
+    except Exception as e:  # SB3 raises many kinds for a foreign zip
+        raise PolicyError(
+            f"policy file {path}: stable-baselines3 could not load it ({type(e).__name__}: {e})"
+        ) from e
+    shape = getattr(model.observation_space, "shape", None)
+    if shape is None or len(shape) != 1:
+        raise PolicyError(
+            f"policy file {path}: observation space {model.observation_space} is not a flat Box"
+        )
+    action_shape = getattr(model.action_space, "shape", None)
+    if action_shape != (4,):
+        raise PolicyError(f"policy file {path}: action space has shape {action_shape}; quadzen needs (4,)")
+    normalize = _normalizer(path)
+
+    def act(obs: Observations) -> Actions:
+        x = obs if normalize is None else normalize(obs)
+        a, _ = model.predict(x, deterministic=deterministic)
+        return np.asarray(a, dtype=np.float32)
+
+    label = name or (path.parent.name if path.stem == "model" and path.parent.name else path.stem)
+    return Policy(name=label, action_mode="residual", act=act, observation_dim=int(shape[0]))
+
+
+def resolve(spec: str | Policy | tuple[str, ActFn]) -> Policy:
+    """A policy from what a user wrote: a ``Policy``, ``(name, callable)``, a baseline name,
+    a model path, or ``name=path``."""
+    if isinstance(spec, Policy):
+        return spec
+    if isinstance(spec, tuple):
+        return from_callable(*spec)
+    if spec in BASELINES:
+        return baseline(spec)
+    name, sep, path = spec.partition("=")
+    if sep:
+        if path in BASELINES:
+            return replace(baseline(path), name=name)
+        return from_sb3(path, name=name)
+    return from_sb3(spec)

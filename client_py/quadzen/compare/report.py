@@ -1,0 +1,144 @@
+"""A finished comparison: per policy and scenario, each metric's mean and 95 % interval
+across seeds, as a table, CSV and JSON."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from quadzen.compare.metrics import COLUMNS, FlightMetrics
+from quadzen.compare.rollout import Flight
+from quadzen.compare.stats import Interval, mean_interval, rate_interval
+
+
+@dataclass(frozen=True)
+class Row:
+    """One policy on one scenario across the seeds. ``vs_reference``: the paired per-seed
+    change of E_a against the reference policy, in percent (None for the reference itself)."""
+
+    policy: str
+    scenario: str
+    metrics: dict[str, Interval]
+    vs_reference: Interval | None
+
+
+@dataclass
+class Comparison:
+    """Every flight of a comparison, and the summaries drawn from them."""
+
+    flights: list[Flight]
+    seeds: list[int]
+    reference: str | None = "drag-aware"
+
+    @property
+    def policies(self) -> list[str]:
+        return list(dict.fromkeys(f.policy for f in self.flights))
+
+    @property
+    def scenarios(self) -> list[str]:
+        return list(dict.fromkeys(f.scenario for f in self.flights))
+
+    def metrics(self, policy: str, scenario: str) -> list[FlightMetrics]:
+        """Per-seed metrics, in seed order."""
+        return [FlightMetrics.of(f) for f in self.flights if f.policy == policy and f.scenario == scenario]
+
+    def rows(self) -> list[Row]:
+        rows = []
+        for scenario in self.scenarios:
+            ref = self.metrics(self.reference, scenario) if self.reference in self.policies else None
+            for policy in self.policies:
+                ms = self.metrics(policy, scenario)
+                summary = {
+                    key: rate_interval([m.crashed for m in ms])
+                    if key == "crash_rate"
+                    else mean_interval([getattr(m, key) for m in ms])
+                    for key, _, _ in COLUMNS
+                }
+                vs = None
+                if ref is not None and policy != self.reference:
+                    vs = mean_interval([100.0 * (m.e_a / r.e_a - 1.0) for m, r in zip(ms, ref, strict=True)])
+                rows.append(Row(policy, scenario, summary, vs))
+        return rows
+
+    def _cells(self, row: Row) -> list[str]:
+        cells = [row.scenario, row.policy]
+        for key, _, _ in COLUMNS:
+            m = row.metrics[key]
+            # Wilson's interval is lopsided near 0 and 1: show the count; files carry [lo, hi].
+            cells.append(f"{round(m.mean * m.n)}/{m.n}" if key == "crash_rate" else f"{m:.2f}")
+        if self.reference is not None:
+            cells.append("" if row.vs_reference is None else f"{row.vs_reference:+.1f}")
+        return cells
+
+    def _headers(self) -> list[str]:
+        headers = ["scenario", "policy"] + [f"{h} [{u}]" if u != "-" else h for _, h, u in COLUMNS]
+        if self.reference is not None:
+            headers.append(f"E_a vs {self.reference} [%]")
+        return headers
+
+    def table(self) -> str:
+        """The table as aligned text: mean ± half-width of the 95 % interval."""
+        lines = [self._headers()] + [self._cells(r) for r in self.rows()]
+        widths = [max(len(line[i]) for line in lines) for i in range(len(lines[0]))]
+        out = ["  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in lines]
+        out.insert(1, "  ".join("-" * w for w in widths))
+        note = f"({len(self.seeds)} seeds each; ± is the 95 % interval; crashes: crashed/flown)"
+        return "\n".join(out) + "\n" + note + "\n"
+
+    def markdown(self) -> str:
+        """The table in Markdown, for docs."""
+        headers = self._headers()
+        lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+        lines += ["| " + " | ".join(self._cells(r)) + " |" for r in self.rows()]
+        return "\n".join(lines) + "\n"
+
+    def to_csv(self, path: str | Path) -> None:
+        """One row per policy and scenario; each metric as ``_mean``, ``_lo``, ``_hi``."""
+        with Path(path).open("w", newline="") as f:
+            w = csv.writer(f)
+            head = ["scenario", "policy", "seeds"]
+            for key, _, _ in (*COLUMNS, ("e_a_vs_reference_pct", "", "")):
+                head += [f"{key}_mean", f"{key}_lo", f"{key}_hi"]
+            w.writerow(head)
+            for r in self.rows():
+                cells: list[Any] = [r.scenario, r.policy, len(self.seeds)]
+                for key, _, _ in COLUMNS:
+                    i = r.metrics[key]
+                    cells += [i.mean, i.lo, i.hi]
+                v = r.vs_reference
+                cells += ["", "", ""] if v is None else [v.mean, v.lo, v.hi]
+                w.writerow(cells)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "seeds": self.seeds,
+            "reference": self.reference,
+            "units": {key: unit for key, _, unit in COLUMNS},
+            "rows": [
+                {
+                    "policy": r.policy,
+                    "scenario": r.scenario,
+                    **{k: asdict(v) for k, v in r.metrics.items()},
+                    "e_a_vs_reference_pct": None if r.vs_reference is None else asdict(r.vs_reference),
+                }
+                for r in self.rows()
+            ],
+            "flights": [
+                {"policy": f.policy, "scenario": f.scenario, "seed": f.seed, "crash": f.crash}
+                | asdict(FlightMetrics.of(f))
+                for f in self.flights
+            ],
+        }
+
+    def to_json(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    def plot(self, path: str | Path, seed: int | None = None) -> None:
+        """|E_p| over time per policy, the reference speed overlaid (P Fig. 6-7), one panel per
+        scenario, for ``seed`` (the first by default)."""
+        from quadzen.compare.plot import plot_errors
+
+        plot_errors(self, Path(path), self.seeds[0] if seed is None else seed)
