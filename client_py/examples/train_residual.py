@@ -1,0 +1,158 @@
+"""Train a residual policy on top of the flatness controller with stable-baselines3 PPO.
+
+    python client_py/examples/train_residual.py --steps 2000000 --seed 0 --num-envs 16 --out runs/residual
+
+The policy adds bounded corrections to the drag-aware controller's collective thrust and body
+rates (``action_mode = "residual"``; a zero action is exactly the baseline). It trains on the
+``train_random`` scenario: random smooth trajectories on the realistic plant, whose drag grows
+with rotor speed, with motor lag, 20 ms latency, estimate noise and wind gusts, none of which the
+controller models. Every episode draws a new trajectory and a new gust history from its seed.
+
+``--out`` receives ``model.zip`` (the SB3 model), ``vecnormalize.pkl`` (the observation
+statistics the policy was trained with; ``quadzen.compare`` applies them) and ``config.json``
+(everything needed to repeat the run). Needs the ``train`` extra: ``pip install quadzen[train]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import stable_baselines3
+import torch
+from gymnasium.vector import AutoresetMode
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+import quadzen
+from quadzen.sb3 import TrackVecEnv
+
+SCENARIO = "train_random"
+
+# PPO settings measured on this task (docs/results.md). The small initial log-std and SB3's
+# orthogonal init (output gain 0.01) start the policy at the baseline plus little noise: a
+# unit-std residual crashes the vehicle within a second and teaches nothing.
+PPO_KWARGS: dict[str, Any] = {
+    "n_steps": 256,
+    "batch_size": 1024,
+    "n_epochs": 5,
+    "learning_rate": 3e-4,
+    "gamma": 0.98,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.0,
+    "max_grad_norm": 0.5,
+    "policy_kwargs": {"net_arch": [128, 128], "log_std_init": -2.0, "activation_fn": torch.nn.Tanh},
+}
+
+
+class Progress(BaseCallback):  # type: ignore[misc]
+    """One line per rollout: steps, speed, and the episodes' mean |E_p| and crash rate."""
+
+    def __init__(self, total: int) -> None:
+        super().__init__()
+        self.total = total
+        self.start = time.monotonic()
+        self.e_p: list[float] = []
+        self.crashes = 0
+        self.episodes = 0
+
+    def _on_step(self) -> bool:
+        for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
+            self.e_p.append(info["e_p"])
+            if done:
+                self.episodes += 1
+                self.crashes += int(info.get("TimeLimit.truncated") is False)
+        return True
+
+    def _on_rollout_end(self) -> None:
+        elapsed = time.monotonic() - self.start
+        steps = self.num_timesteps
+        mean_e = 100.0 * float(np.mean(self.e_p)) if self.e_p else float("nan")
+        eta = elapsed / max(steps, 1) * (self.total - steps)
+        print(
+            f"{steps:>9d}/{self.total} steps  {steps / elapsed:7.0f} steps/s  "
+            f"mean |E_p| {mean_e:6.2f} cm  episodes {self.episodes:4d}  crashes {self.crashes:3d}  "
+            f"elapsed {elapsed / 60:5.1f} min  eta {eta / 60:5.1f} min",
+            flush=True,
+        )
+        self.e_p.clear()
+
+
+def train(
+    steps: int,
+    seed: int,
+    num_envs: int,
+    out: Path,
+    *,
+    endpoint: str | None = None,
+    connection: quadzen.Connection | None = None,
+) -> Path:
+    """Trains, saves into ``out`` and returns the path of the model file."""
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(seed)
+    venv = gym.make_vec(
+        "quadzen/Track-v0",
+        num_envs=num_envs,
+        vectorization_mode="vector_entry_point",
+        scenario=SCENARIO,
+        seed=seed,
+        autoreset_mode=AutoresetMode.SAME_STEP,
+        endpoint=endpoint,
+        connection=connection,
+    )
+    env = VecNormalize(
+        VecMonitor(TrackVecEnv(venv)), norm_obs=True, norm_reward=True, gamma=PPO_KWARGS["gamma"]
+    )
+    model = PPO("MlpPolicy", env, seed=seed, verbose=0, device="cpu", **PPO_KWARGS)
+    started = time.monotonic()
+    model.learn(total_timesteps=steps, callback=Progress(steps))
+    wall = time.monotonic() - started
+    model_path = out / "model.zip"
+    model.save(model_path)
+    env.save(str(out / "vecnormalize.pkl"))
+    config = {
+        "algorithm": "PPO",
+        "scenario": SCENARIO,
+        "overrides": None,
+        "action_mode": "residual",
+        "steps": steps,
+        "trained_steps": int(model.num_timesteps),
+        "seed": seed,
+        "num_envs": num_envs,
+        "ppo": {k: v for k, v in PPO_KWARGS.items() if k != "policy_kwargs"},
+        "policy_kwargs": {**PPO_KWARGS["policy_kwargs"], "activation_fn": "Tanh"},
+        "wall_time_s": round(wall, 1),
+        "versions": {
+            "quadzen": quadzen.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "torch": torch.__version__,
+            "python": platform.python_version(),
+        },
+    }
+    (out / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+    env.close()
+    print(f"saved {model_path} ({wall / 60:.1f} min of training)")
+    return model_path
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=2_000_000, help="environment steps to train for")
+    parser.add_argument("--seed", type=int, default=0, help="seeds the policy and the episode streams")
+    parser.add_argument("--num-envs", type=int, default=16, help="environments stepped together")
+    parser.add_argument("--out", type=Path, default=Path("runs/residual"), help="output folder")
+    parser.add_argument("--endpoint", default=None, help="a running server (default: start one)")
+    args = parser.parse_args()
+    train(args.steps, args.seed, args.num_envs, args.out, endpoint=args.endpoint)
+
+
+if __name__ == "__main__":
+    main()
