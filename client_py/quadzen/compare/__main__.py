@@ -51,6 +51,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--endpoint", default=None, help="a running server (default: local, started if needed)"
     )
+    parser.add_argument(
+        "--speed-bins",
+        type=lambda text: [float(x) for x in text.split(",")],
+        default=None,
+        help="also print E_a by reference speed, e.g. 0,1,2,3,4,5 (m/s), for speed ramps",
+    )
     parser.add_argument("--server-id", default="local", help="the server's --id (default: local)")
     args = parser.parse_args(argv)
     started = time.monotonic()
@@ -74,6 +80,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     print(result.table())
+    if args.speed_bins is not None:
+        try:
+            by_speed = result.by_speed(args.speed_bins)
+        except ValueError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        print(by_speed)
+        (args.out / "by_speed.txt").write_text(by_speed)
     written = ", ".join(
         str(args.out / f) for f in ("compare.csv", "compare.json", "compare.md", "compare.png")
     )

@@ -4,10 +4,14 @@ across seeds, as a table, CSV and JSON."""
 from __future__ import annotations
 
 import csv
+import itertools
 import json
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from quadzen.compare.metrics import COLUMNS, FlightMetrics
 from quadzen.compare.rollout import Flight
@@ -81,18 +85,17 @@ class Comparison:
 
     def table(self) -> str:
         """The table as aligned text: mean ± half-width of the 95 % interval."""
-        lines = [self._headers()] + [self._cells(r) for r in self.rows()]
-        widths = [max(len(line[i]) for line in lines) for i in range(len(lines[0]))]
-        out = ["  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in lines]
-        out.insert(1, "  ".join("-" * w for w in widths))
         note = f"({len(self.seeds)} seeds each; ± is the 95 % interval; crashes: crashed/flown)"
-        return "\n".join(out) + "\n" + note + "\n"
+        return _aligned([self._headers()] + [self._cells(r) for r in self.rows()], note)
 
     def markdown(self) -> str:
         """The table in Markdown, for docs."""
+        def row(cells: list[str]) -> str:
+            return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
         headers = self._headers()
-        lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
-        lines += ["| " + " | ".join(self._cells(r)) + " |" for r in self.rows()]
+        lines = [row(headers), "|" + "---|" * len(headers)]
+        lines += [row(self._cells(r)) for r in self.rows()]
         return "\n".join(lines) + "\n"
 
     def to_csv(self, path: str | Path) -> None:
@@ -136,9 +139,37 @@ class Comparison:
     def to_json(self, path: str | Path) -> None:
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
 
+    def by_speed(self, edges: Sequence[float]) -> str:
+        """E_a (cm) per reference-speed bin, pooled over the seeds, as a table: where along a
+        speed ramp (P Fig. 6-7) each policy wins. Bins are [edges[i], edges[i+1])."""
+        if len(edges) < 2 or any(b <= a for a, b in itertools.pairwise(edges)):
+            raise ValueError(f"speed bins {list(edges)}: need at least two increasing edges")
+        bins = list(itertools.pairwise(edges))
+        headers = ["scenario", "policy"] + [f"{lo:g}-{hi:g} m/s" for lo, hi in bins]
+        lines = [headers]
+        for scenario in self.scenarios:
+            for policy in self.policies:
+                flights = [f for f in self.flights if f.policy == policy and f.scenario == scenario]
+                speed = np.concatenate([f.ref_speed for f in flights])
+                e = np.concatenate([f.e_p for f in flights]).astype(np.float64) * 100.0
+                cells = [scenario, policy]
+                for lo, hi in bins:
+                    inside = (speed >= lo) & (speed < hi)
+                    cells.append(f"{np.sqrt((e[inside] ** 2).mean()):.2f}" if inside.any() else "-")
+                lines.append(cells)
+        return _aligned(lines, "(E_a in cm by reference speed, all seeds pooled)")
+
     def plot(self, path: str | Path, seed: int | None = None) -> None:
         """|E_p| over time per policy, the reference speed overlaid (P Fig. 6-7), one panel per
         scenario, for ``seed`` (the first by default)."""
         from quadzen.compare.plot import plot_errors
 
         plot_errors(self, Path(path), self.seeds[0] if seed is None else seed)
+
+
+def _aligned(lines: list[list[str]], note: str) -> str:
+    """Rows as left-aligned text columns, a rule under the header, and a closing note."""
+    widths = [max(len(line[i]) for line in lines) for i in range(len(lines[0]))]
+    out = ["  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in lines]
+    out.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(out) + "\n" + note + "\n"
