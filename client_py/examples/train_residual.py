@@ -1,4 +1,4 @@
-"""Train a residual policy on top of the flatness controller with stable-baselines3 PPO.
+"""Train a residual policy on top of the flatness controller with stable-baselines3 (PPO or SAC).
 
     python client_py/examples/train_residual.py --steps 2000000 --seed 0 --num-envs 16 --out runs/residual
 
@@ -27,12 +27,13 @@ import numpy as np
 import stable_baselines3
 import torch
 from gymnasium.vector import AutoresetMode
-from stable_baselines3 import PPO
+from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 import quadzen
 from quadzen.sb3 import TrackVecEnv
+from quadzen.vector import TrackVectorEnv
 
 SCENARIO = "train_random"
 
@@ -52,17 +53,35 @@ PPO_KWARGS: dict[str, Any] = {
     "policy_kwargs": {"net_arch": [128, 128], "log_std_init": -2.0, "activation_fn": torch.nn.Tanh},
 }
 
+# SAC, the off-policy alternative docs/results.md measured against PPO. No uniform-random
+# warm-up (learning_starts = 0): random residuals of full size crash the vehicle.
+SAC_KWARGS: dict[str, Any] = {
+    "learning_rate": 3e-4,
+    "buffer_size": 1_000_000,
+    "learning_starts": 0,
+    "batch_size": 256,
+    "tau": 0.005,
+    "gamma": 0.98,
+    "train_freq": 1,
+    "gradient_steps": 2,
+    "policy_kwargs": {"net_arch": [128, 128], "log_std_init": -3.0},
+}
+
+ALGORITHMS: dict[str, tuple[Any, dict[str, Any]]] = {"ppo": (PPO, PPO_KWARGS), "sac": (SAC, SAC_KWARGS)}
+
 
 class Progress(BaseCallback):  # type: ignore[misc]
-    """One line per rollout: steps, speed, and the episodes' mean |E_p| and crash rate."""
+    """A line every ``every`` seconds: steps, speed, and the episodes' mean |E_p| and crashes."""
 
-    def __init__(self, total: int) -> None:
+    def __init__(self, total: int, every: float = 10.0) -> None:
         super().__init__()
         self.total = total
-        self.start = time.monotonic()
+        self.every = every
+        self.start = self.last = time.monotonic()
         self.e_p: list[float] = []
         self.crashes = 0
         self.episodes = 0
+        self.finished = False
 
     def _on_step(self) -> bool:
         for info, done in zip(self.locals["infos"], self.locals["dones"], strict=True):
@@ -70,10 +89,16 @@ class Progress(BaseCallback):  # type: ignore[misc]
             if done:
                 self.episodes += 1
                 self.crashes += int(info.get("TimeLimit.truncated") is False)
+        now = time.monotonic()
+        # PPO finishes its rollout past the total: one closing line, not one per step.
+        finishing = self.num_timesteps >= self.total and not self.finished
+        if now - self.last >= self.every or finishing:
+            self.last = now
+            self.finished = self.finished or finishing
+            self.report(now - self.start)
         return True
 
-    def _on_rollout_end(self) -> None:
-        elapsed = time.monotonic() - self.start
+    def report(self, elapsed: float) -> None:
         steps = self.num_timesteps
         mean_e = 100.0 * float(np.mean(self.e_p)) if self.e_p else float("nan")
         eta = elapsed / max(steps, 1) * (self.total - steps)
@@ -92,10 +117,12 @@ def train(
     num_envs: int,
     out: Path,
     *,
+    algorithm: str = "ppo",
     endpoint: str | None = None,
     connection: quadzen.Connection | None = None,
 ) -> Path:
     """Trains, saves into ``out`` and returns the path of the model file."""
+    cls, kwargs = ALGORITHMS[algorithm]
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(seed)
     venv = gym.make_vec(
@@ -108,10 +135,10 @@ def train(
         endpoint=endpoint,
         connection=connection,
     )
-    env = VecNormalize(
-        VecMonitor(TrackVecEnv(venv)), norm_obs=True, norm_reward=True, gamma=PPO_KWARGS["gamma"]
-    )
-    model = PPO("MlpPolicy", env, seed=seed, verbose=0, device="cpu", **PPO_KWARGS)
+    if not isinstance(venv, TrackVectorEnv):  # make_vec's vector entry point gives it unwrapped
+        raise TypeError(f"expected a TrackVectorEnv from make_vec, got {type(venv).__name__}")
+    env = VecNormalize(VecMonitor(TrackVecEnv(venv)), norm_obs=True, norm_reward=True, gamma=kwargs["gamma"])
+    model = cls("MlpPolicy", env, seed=seed, verbose=0, device="cpu", **kwargs)
     started = time.monotonic()
     model.learn(total_timesteps=steps, callback=Progress(steps))
     wall = time.monotonic() - started
@@ -119,7 +146,7 @@ def train(
     model.save(model_path)
     env.save(str(out / "vecnormalize.pkl"))
     config = {
-        "algorithm": "PPO",
+        "algorithm": cls.__name__,
         "scenario": SCENARIO,
         "overrides": None,
         "action_mode": "residual",
@@ -127,8 +154,10 @@ def train(
         "trained_steps": int(model.num_timesteps),
         "seed": seed,
         "num_envs": num_envs,
-        "ppo": {k: v for k, v in PPO_KWARGS.items() if k != "policy_kwargs"},
-        "policy_kwargs": {**PPO_KWARGS["policy_kwargs"], "activation_fn": "Tanh"},
+        "hyperparameters": {k: v for k, v in kwargs.items() if k != "policy_kwargs"},
+        "policy_kwargs": {
+            k: v.__name__ if isinstance(v, type) else v for k, v in kwargs["policy_kwargs"].items()
+        },
         "wall_time_s": round(wall, 1),
         "versions": {
             "quadzen": quadzen.__version__,
@@ -145,13 +174,14 @@ def train(
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--algo", choices=sorted(ALGORITHMS), default="ppo", help="default ppo")
     parser.add_argument("--steps", type=int, default=2_000_000, help="environment steps to train for")
     parser.add_argument("--seed", type=int, default=0, help="seeds the policy and the episode streams")
     parser.add_argument("--num-envs", type=int, default=16, help="environments stepped together")
     parser.add_argument("--out", type=Path, default=Path("runs/residual"), help="output folder")
     parser.add_argument("--endpoint", default=None, help="a running server (default: start one)")
     args = parser.parse_args()
-    train(args.steps, args.seed, args.num_envs, args.out, endpoint=args.endpoint)
+    train(args.steps, args.seed, args.num_envs, args.out, algorithm=args.algo, endpoint=args.endpoint)
 
 
 if __name__ == "__main__":
