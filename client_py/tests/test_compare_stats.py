@@ -87,3 +87,11 @@ def test_missing_and_foreign_policy_files(tmp_path: Path) -> None:
     text.write_text("not a model")
     with pytest.raises(PolicyError, match="not a stable-baselines3 model"):
         from_sb3(text)
+
+
+def test_a_policy_name_rerun_cannot_use_is_refused_before_flying(tmp_path: Path) -> None:
+    from quadzen.compare import compare
+
+    zero = from_callable("my policy", lambda obs: np.zeros((obs.shape[0], 4)))
+    with pytest.raises(PolicyError, match=r"\['my policy'\] cannot name rerun runs"):
+        compare([zero], ["circle"], [0], rerun=tmp_path / "c.rrd", endpoint="tcp/127.0.0.1:9")

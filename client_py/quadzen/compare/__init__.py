@@ -20,6 +20,7 @@ std |E_p| (P Table I), the crash rate and the control effort.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -30,6 +31,9 @@ from quadzen.compare.recording import Recording
 from quadzen.compare.report import Comparison, Row
 from quadzen.compare.rollout import Flight, fly
 from quadzen.compare.stats import Interval
+
+# What the server accepts as a viewer run name (docs/viewer.md).
+_RUN_NAME = re.compile(r"(?!reference$)[A-Za-z0-9_.-]{1,64}")
 
 __all__ = [
     "Comparison",
@@ -69,6 +73,8 @@ def compare(
     names = [p.name for p in resolved]
     if len(set(names)) != len(names):
         raise PolicyError(f"policy names must differ; got {names} (name them with 'name=path')")
+    if rerun is not None and (bad := [n for n in names if not _RUN_NAME.fullmatch(n)]):
+        raise PolicyError(f"policy names {bad} cannot name rerun runs: use 1 to 64 of A-Z a-z 0-9 _ . -")
     seed_list = [int(s) for s in seeds]
     if not seed_list:
         raise ValueError("compare needs at least one seed")
