@@ -97,7 +97,7 @@ def compare(
                     recording=recording,
                 )
         if recording is not None:
-            recording.finish()
+            recording.finish(list(dict.fromkeys(f.scenario for f in flights)))
     finally:
         if connection is None:
             release_shared(conn)

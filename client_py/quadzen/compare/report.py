@@ -90,6 +90,7 @@ class Comparison:
 
     def markdown(self) -> str:
         """The table in Markdown, for docs."""
+
         def row(cells: list[str]) -> str:
             return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
 
