@@ -147,7 +147,9 @@ def test_disabled_autoreset_needs_a_masked_reset(conn: quadzen.Connection) -> No
     envs.close()
 
 
-def test_zero_residual_flies_the_baseline(conn: quadzen.Connection) -> None:
+def test_zero_residual_flies_the_baseline_and_reports_its_command(conn: quadzen.Connection) -> None:
+    # The none mode has no nominal in its observation: its reported command is checked against
+    # a zero residual on the same seed, which applies exactly the baseline's command.
     residual = TrackEnv("circle", connection=conn)
     baseline = TrackEnv("circle", connection=conn, action_mode="none")
     residual.reset(seed=0)
@@ -156,6 +158,8 @@ def test_zero_residual_flies_the_baseline(conn: quadzen.Connection) -> None:
         _, _, _, _, ir = residual.step(np.zeros(4, np.float32))
         _, _, _, _, ib = baseline.step(np.ones(4, np.float32))
         assert ir["e_p"] == ib["e_p"]
+        np.testing.assert_array_equal(ib["command"], ir["command"])
+    assert ib["command"][0] > 0
     residual.close()
     baseline.close()
 
@@ -181,22 +185,6 @@ def test_info_command_is_the_observed_nominal_plus_the_scaled_residual(
         if term or trunc:
             break
     env.close()
-
-
-def test_none_mode_reports_the_baseline_command(conn: quadzen.Connection) -> None:
-    # No nominal in the observation here: a zero residual on the same seed applies exactly the
-    # baseline's command.
-    residual = TrackEnv("circle", connection=conn)
-    baseline = TrackEnv("circle", connection=conn, action_mode="none")
-    residual.reset(seed=0)
-    baseline.reset(seed=0)
-    for _ in range(100):
-        _, _, _, _, ir = residual.step(np.zeros(4, np.float32))
-        _, _, _, _, ib = baseline.step(np.ones(4, np.float32))
-        np.testing.assert_array_equal(ib["command"], ir["command"])
-    assert ib["command"][0] > 0
-    residual.close()
-    baseline.close()
 
 
 def test_close_frees_the_server_side_and_twice_is_harmless(conn: quadzen.Connection) -> None:
