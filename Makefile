@@ -24,12 +24,25 @@ all: build
 build:
 	$(CARGO) build --release --locked -p quadzen
 
-demo: build
+# The comparison of docs/results.md: held-out seeds of the training distribution, and the
+# paper's circle and lemniscate at 4 m/s on the training plant.
+COMPARE_ARGS := --policy no-drag --policy drag-aware --policy residual=docs/results/residual/model.zip \
+	--scenario train_random --scenario circle_gusts --scenario lemniscate_gusts --seeds 1000-1019
+DEMO_OUT ?= out/demo
+
+demo: build py-env
 	@echo "== Table I layout: circle and lemniscate under three drag conditions (simulated) =="
 	$(BIN) eval
 	@echo
 	@echo "== Speed ramp on the circle, 0 to 5 m/s in 30 s (P Fig. 6) =="
 	$(BIN) eval --scenario circle_ramp
+	@echo
+	@echo "== A short residual training run (PPO, 50k steps; docs/results.md trains 2M) =="
+	$(VPY) client_py/examples/train_residual.py --steps 50000 --seed 0 --num-envs 16 --out $(DEMO_OUT)/residual_short
+	@echo
+	@echo "== The trained residual of docs/results.md against the flatness baselines =="
+	$(VPY) -m quadzen.compare $(COMPARE_ARGS) --out $(DEMO_OUT) --rerun $(DEMO_OUT)/compare.rrd
+	@echo "Open the flights with: $(VENV)/bin/rerun $(DEMO_OUT)/compare.rrd"
 
 test: lint rust-test py-lint py-test
 
@@ -47,12 +60,12 @@ $(VPY):
 # Re-run every time: CI clones afresh, and the editable install must point at this clone.
 # With the dependencies already in the cached venv this takes seconds.
 py-env: $(VPY)
-	$(VPY) -m pip install -q --no-build-isolation -e "client_py[test,train]"
+	$(VPY) -m pip install -q --no-build-isolation -e "client_py[test,train,compare]"
 
 py-lint: py-env
 	cd client_py && $(VENV)/bin/ruff check . ../tests
 	cd client_py && $(VENV)/bin/ruff format --check . ../tests
-	cd client_py && $(VENV)/bin/mypy quadzen
+	cd client_py && $(VENV)/bin/mypy quadzen examples
 
 py-test: build py-env
 	$(VPY) -m pytest -q -p no:cacheprovider client_py/tests tests
