@@ -118,6 +118,7 @@ def train(
     out: Path,
     *,
     algorithm: str = "ppo",
+    overrides: dict[str, Any] | None = None,
     endpoint: str | None = None,
     connection: quadzen.Connection | None = None,
 ) -> Path:
@@ -130,6 +131,7 @@ def train(
         num_envs=num_envs,
         vectorization_mode="vector_entry_point",
         scenario=SCENARIO,
+        overrides=overrides,
         seed=seed,
         autoreset_mode=AutoresetMode.SAME_STEP,
         endpoint=endpoint,
@@ -148,7 +150,7 @@ def train(
     config = {
         "algorithm": cls.__name__,
         "scenario": SCENARIO,
-        "overrides": None,
+        "overrides": overrides,
         "action_mode": "residual",
         "steps": steps,
         "trained_steps": int(model.num_timesteps),
@@ -179,9 +181,24 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="seeds the policy and the episode streams")
     parser.add_argument("--num-envs", type=int, default=16, help="environments stepped together")
     parser.add_argument("--out", type=Path, default=Path("runs/residual"), help="output folder")
+    parser.add_argument(
+        "--overrides",
+        type=json.loads,
+        default=None,
+        help='JSON tables over the scenario, e.g. \'{"controller": {"gains": {"kp_xy": 35}}}\'; '
+        "the [controller] and [env] parts define the policy and quadzen.compare applies them",
+    )
     parser.add_argument("--endpoint", default=None, help="a running server (default: start one)")
     args = parser.parse_args()
-    train(args.steps, args.seed, args.num_envs, args.out, algorithm=args.algo, endpoint=args.endpoint)
+    train(
+        args.steps,
+        args.seed,
+        args.num_envs,
+        args.out,
+        algorithm=args.algo,
+        overrides=args.overrides,
+        endpoint=args.endpoint,
+    )
 
 
 if __name__ == "__main__":

@@ -73,21 +73,43 @@ def from_callable(name: str, fn: ActFn, action_mode: str = "residual") -> Policy
     return Policy(name=name, action_mode=action_mode, act=fn)
 
 
-def _algorithm(path: Path) -> Any:
-    """The SB3 class that saved ``path``: from the ``config.json`` beside it, else PPO."""
+def _config(path: Path) -> dict[str, Any]:
+    """The training ``config.json`` beside the model (``examples/train_residual.py``), or {}."""
+    config = path.with_name("config.json")
+    if not config.is_file():
+        return {}
+    try:
+        data = json.loads(config.read_text())
+    except json.JSONDecodeError as e:
+        raise PolicyError(f"{config}: not a training config ({e})") from e
+    if not isinstance(data, dict):
+        raise PolicyError(f"{config}: not a training config (expected a JSON object)")
+    return data
+
+
+def _algorithm(config: Mapping[str, Any], path: Path) -> Any:
+    """The SB3 class that saved the model: the config's ``algorithm``, PPO without one."""
     import stable_baselines3
 
-    config = path.with_name("config.json")
-    name = "PPO"
-    if config.is_file():
-        try:
-            name = str(json.loads(config.read_text()).get("algorithm", name))
-        except (json.JSONDecodeError, AttributeError) as e:
-            raise PolicyError(f"{config}: not a training config ({e})") from e
+    name = str(config.get("algorithm", "PPO"))
     cls = getattr(stable_baselines3, name, None)
     if cls is None:
-        raise PolicyError(f"{config}: unknown stable-baselines3 algorithm {name!r}")
+        raise PolicyError(f"{path.with_name('config.json')}: unknown stable-baselines3 algorithm {name!r}")
     return cls
+
+
+def _own_overrides(config: Mapping[str, Any]) -> dict[str, Any]:
+    """What of the training overrides belongs to the policy, not to the test: the controller
+    it corrects and its env interface (action bounds, observation), without the training
+    distribution (``[env.randomize]``). Plant, trajectory and run stay the scenario's."""
+    overrides = config.get("overrides") or {}
+    own: dict[str, Any] = {}
+    if "controller" in overrides:
+        own["controller"] = overrides["controller"]
+    env = {k: v for k, v in (overrides.get("env") or {}).items() if k != "randomize"}
+    if env:
+        own["env"] = env
+    return own
 
 
 def _normalizer(path: Path) -> Callable[[Observations], Observations] | None:
@@ -110,9 +132,11 @@ def _normalizer(path: Path) -> Callable[[Observations], Observations] | None:
 
 
 def from_sb3(path: str | Path, name: str | None = None, deterministic: bool = True) -> Policy:
-    """A stable-baselines3 model file (``model.zip``), flown in residual mode. A
-    ``vecnormalize.pkl`` beside it is applied to the observations, and a ``config.json``
-    (written by ``examples/train_residual.py``) names the algorithm and scenario overrides."""
+    """A stable-baselines3 model file (``model.zip``). A ``vecnormalize.pkl`` beside it is
+    applied to the observations. A ``config.json`` beside it (``examples/train_residual.py``
+    writes one) names the algorithm and the action mode (residual without one), and its
+    ``[controller]`` and ``[env]`` overrides fly with the policy: a residual trained on a
+    retuned controller is compared on that controller."""
     path = Path(path)
     if not path.is_file():
         raise PolicyError(f"policy file {path}: no such file")
@@ -120,7 +144,8 @@ def from_sb3(path: str | Path, name: str | None = None, deterministic: bool = Tr
         raise PolicyError(
             f"policy file {path}: not a stable-baselines3 model (expected a .zip that SB3 saved)"
         )
-    cls = _algorithm(path)
+    config = _config(path)
+    cls = _algorithm(config, path)
     try:
         model = cls.load(str(path), device="cpu")
     except Exception as e:  # SB3 raises many kinds for a foreign zip
@@ -143,7 +168,10 @@ def from_sb3(path: str | Path, name: str | None = None, deterministic: bool = Tr
         return np.asarray(a, dtype=np.float32)
 
     label = name or (path.parent.name if path.stem == "model" and path.parent.name else path.stem)
-    return Policy(name=label, action_mode="residual", act=act, observation_dim=int(shape[0]))
+    mode = str(config.get("action_mode", "residual"))
+    return Policy(
+        name=label, action_mode=mode, overrides=_own_overrides(config), act=act, observation_dim=int(shape[0])
+    )
 
 
 def resolve(spec: str | Policy | tuple[str, ActFn]) -> Policy:
