@@ -92,13 +92,14 @@ def compare(
                     policy,
                     str(scenario),
                     seed_list,
-                    overrides=overrides,
                     connection=conn,
+                    overrides=overrides,
                     recording=recording,
                 )
+        result = Comparison(flights, seed_list, reference if reference in names else None)
         if recording is not None:
-            recording.finish(list(dict.fromkeys(f.scenario for f in flights)))
+            recording.finish(result.scenarios)
     finally:
         if connection is None:
             release_shared(conn)
-    return Comparison(flights, seed_list, reference if reference in names else None)
+    return result

@@ -59,9 +59,8 @@ def fly(
     scenario: str,
     seeds: Sequence[int],
     *,
+    connection: Connection,
     overrides: Mapping[str, Any] | None = None,
-    connection: Connection | None = None,
-    endpoint: str | None = None,
     recording: Recording | None = None,
 ) -> list[Flight]:
     """Flies ``policy`` on ``scenario`` once per seed and returns the flights in seed order;
@@ -74,7 +73,6 @@ def fly(
         action_mode=policy.action_mode,
         autoreset_mode=AutoresetMode.NEXT_STEP,
         connection=connection,
-        endpoint=endpoint,
         rerun=None if recording is None else f"save:{recording.part(policy.name, scenario)}",
         view_run=None if recording is None else policy.name,
         recording_id=None if recording is None else recording.recording_id,
