@@ -3,6 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::frames::Vec3;
+use crate::scenario::Invalid;
+use crate::scenario::bounds as b;
 
 /// Limits whose crossing ends a flight.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -65,5 +67,20 @@ impl CrashLimits {
             return Some(Crash::PositionError);
         }
         None
+    }
+
+    /// Checks every limit against its range (`scenario::bounds`) and that the box is not
+    /// empty.
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::GROUND_Z.check(self.ground_z)?;
+        b::BOX_MIN.check_each(&self.box_min)?;
+        b::BOX_MAX.check_each(&self.box_max)?;
+        for i in 0..3 {
+            if self.box_min[i] >= self.box_max[i] {
+                return Err(Invalid::number(format!("crash.box_min[{i}]"), self.box_min[i], "below crash.box_max"));
+            }
+        }
+        b::MAX_POSITION_ERROR.check(self.max_position_error)?;
+        Ok(())
     }
 }

@@ -26,6 +26,6 @@ pub use flight::{Flight, StepRecord};
 pub use metrics::{TrackingStats, TrackingSummary};
 pub use plant::{Plant, PlantParams};
 pub use run::{FlightReport, fly};
-pub use scenario::{Scenario, ScenarioError};
+pub use scenario::{Scenario, ScenarioCost, ScenarioError};
 pub use trajectory::{FlatOutput, Reference};
 pub use vehicle::VehicleParams;

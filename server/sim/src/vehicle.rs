@@ -7,6 +7,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::frames::{GRAVITY, Mat3, Vec3};
+use crate::scenario::Invalid;
+use crate::scenario::bounds as b;
 
 /// Physical parameters of the quadrotor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -81,5 +83,31 @@ impl VehicleParams {
     /// Lowest mass-normalised collective thrust, m/s^2.
     pub fn collective_min(&self) -> f64 {
         4.0 * self.rotor_thrust_min / self.mass
+    }
+
+    /// Checks every field against its range (`scenario::bounds`), and that a rotor's idle
+    /// thrust lies below its maximum.
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::MASS.check(self.mass)?;
+        b::INERTIA.check_each(&self.inertia)?;
+        b::ARM_X.check(self.arm_x)?;
+        b::ARM_Y.check(self.arm_y)?;
+        b::THRUST_TO_WEIGHT.check(self.thrust_to_weight)?;
+        b::ROTOR_THRUST_MIN.check(self.rotor_thrust_min)?;
+        if self.rotor_thrust_min >= self.rotor_thrust_max() {
+            return Err(Invalid::number(
+                b::ROTOR_THRUST_MIN.key,
+                self.rotor_thrust_min,
+                format!(
+                    "a thrust in N, >= 0 and below the rotor maximum thrust_to_weight * mass * g / 4 = {} N",
+                    crate::scenario::rounded(self.rotor_thrust_max())
+                ),
+            ));
+        }
+        b::YAW_MOMENT_RATIO.check(self.yaw_moment_ratio)?;
+        b::THRUST_COEFFICIENT.check(self.thrust_coefficient)?;
+        b::ROTOR_INERTIA.check(self.rotor_inertia)?;
+        b::MOTOR_TIME_CONSTANT.check(self.motor_time_constant)?;
+        Ok(())
     }
 }

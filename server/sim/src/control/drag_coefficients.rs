@@ -3,6 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::frames::Mat3;
+use crate::scenario::Invalid;
+use crate::scenario::bounds as b;
 
 /// Mass-normalised rotor-drag coefficients and the thrust model's k_h, as the controller
 /// knows them. All zero is the drag-unaware controller.
@@ -35,5 +37,14 @@ impl DragCoefficients {
     /// Whether every coefficient is a finite number.
     pub fn is_finite(&self) -> bool {
         [self.dx, self.dy, self.dz, self.kh].iter().all(|x| x.is_finite())
+    }
+
+    /// Checks the coefficients as `[controller] drag` (`scenario::bounds`).
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::CONTROLLER_DX.check(self.dx)?;
+        b::CONTROLLER_DY.check(self.dy)?;
+        b::CONTROLLER_DZ.check(self.dz)?;
+        b::CONTROLLER_KH.check(self.kh)?;
+        Ok(())
     }
 }

@@ -2,6 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::scenario::Invalid;
+use crate::scenario::bounds as b;
+
 /// Feedback gains of the cascaded controller, P (32) and the attitude law of Faessler 2015.
 /// Defaults are the paper's public code (notes §3).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -53,5 +56,21 @@ impl Gains {
     /// Feed-forward only: every feedback gain zero. For checking the flatness terms alone.
     pub fn feed_forward_only() -> Self {
         Self { kp_xy: 0.0, kd_xy: 0.0, kp_z: 0.0, kd_z: 0.0, k_rp: 0.0, k_yaw: 0.0, ..Self::default() }
+    }
+
+    /// Checks every gain and clamp against its range (`scenario::bounds`).
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::KP_XY.check(self.kp_xy)?;
+        b::KD_XY.check(self.kd_xy)?;
+        b::KP_Z.check(self.kp_z)?;
+        b::KD_Z.check(self.kd_z)?;
+        b::K_RP.check(self.k_rp)?;
+        b::K_YAW.check(self.k_yaw)?;
+        b::MAX_POS_ERR_XY.check(self.max_pos_err_xy)?;
+        b::MAX_POS_ERR_Z.check(self.max_pos_err_z)?;
+        b::MAX_VEL_ERR_XY.check(self.max_vel_err_xy)?;
+        b::MAX_VEL_ERR_Z.check(self.max_vel_err_z)?;
+        b::MIN_COLLECTIVE.check(self.min_collective)?;
+        Ok(())
     }
 }

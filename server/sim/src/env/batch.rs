@@ -109,6 +109,16 @@ struct EnvOut {
     reset: bool,
 }
 
+/// Bytes one env with an observation of `obs_len` values holds in a batch and in its
+/// `BatchOutput`, besides its own heap (`TrackEnv`, its scratch entry and `ended` flag,
+/// `obs` and `final_obs`, and one entry of every per-env column).
+pub(crate) fn batch_bytes_per_env(obs_len: usize) -> usize {
+    use std::mem::size_of;
+    let f32s = 2 * obs_len + 1 + 1 + 1 + 10 + 4; // obs, final_obs, reward, t, e_p, privileged, command
+    let u8s = 6; // terminated, truncated, crash, final_mask, reset_mask, and the batch's `ended`
+    size_of::<TrackEnv>() + size_of::<EnvOut>() + f32s * size_of::<f32>() + u8s
+}
+
 /// N environments over one scenario.
 #[derive(Debug)]
 pub struct TrackEnvBatch {

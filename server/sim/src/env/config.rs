@@ -2,6 +2,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::scenario::Invalid;
+use crate::scenario::bounds as b;
+
 /// How an action becomes a rate command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -133,5 +136,38 @@ impl Default for EnvSpec {
             reward: RewardWeights::default(),
             randomize: Randomize::default(),
         }
+    }
+}
+
+impl Randomize {
+    /// Checks every range against the bounds of what it draws (`scenario::bounds`).
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::RANDOMIZE_MASS_SCALE.check_range(self.mass_scale)?;
+        b::RANDOMIZE_DRAG_SCALE.check_range(self.drag_scale)?;
+        b::RANDOMIZE_KH_SCALE.check_range(self.kh_scale)?;
+        b::RANDOMIZE_MOTOR_TIME_CONSTANT.check_range(self.motor_time_constant)?;
+        b::RANDOMIZE_LATENCY.check_range(self.latency)?;
+        b::RANDOMIZE_WIND_SPEED.check_range(self.wind_speed)?;
+        b::RANDOMIZE_SPEED_SCALE.check_range(self.speed_scale)?;
+        Ok(())
+    }
+}
+
+impl EnvSpec {
+    /// Checks every key of the section against its range (`scenario::bounds`). The number
+    /// of horizons sets the observation's length, so it has a cap as well.
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::HORIZON_COUNT.check_len(self.horizons.len())?;
+        b::HORIZON.check_each(&self.horizons)?;
+        b::RESIDUAL_COLLECTIVE.check(self.residual.collective)?;
+        b::RESIDUAL_RATES.check_each(&self.residual.rates)?;
+        b::CTBR_RATES.check_each(&self.ctbr.rates)?;
+        let w = &self.reward;
+        b::REWARD_POSITION.check(w.position)?;
+        b::REWARD_VELOCITY.check(w.velocity)?;
+        b::REWARD_EFFORT.check(w.effort)?;
+        b::REWARD_SMOOTHNESS.check(w.smoothness)?;
+        b::REWARD_CRASH.check(w.crash)?;
+        self.randomize.validate()
     }
 }

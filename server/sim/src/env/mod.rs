@@ -7,6 +7,7 @@ mod randomize;
 mod spaces;
 mod track_env;
 
+pub(crate) use batch::batch_bytes_per_env;
 pub use batch::{AutoresetMode, BatchOutput, EnvError, TrackEnvBatch};
 pub use config::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
 pub use spaces::{BoxSpace, action_space, observation_space};

@@ -4,6 +4,17 @@ use std::collections::VecDeque;
 
 use crate::control::RateCommand;
 
+/// Capacity the queue starts with; it doubles when full.
+const INITIAL_CAPACITY: usize = 8;
+
+/// Bytes the queue grows to for a `delay` (s) with a command sent every `1 / send_hz` s. A
+/// command waits from its send until its due time, and is popped at the start of the first
+/// physics step at or after that, so at most `delay * send_hz + 2` wait at once.
+pub(crate) fn queue_bytes(delay: f64, send_hz: f64) -> usize {
+    let waiting = (delay * send_hz).ceil().max(0.0) as usize + 2;
+    waiting.next_power_of_two().max(INITIAL_CAPACITY) * std::mem::size_of::<(f64, RateCommand)>()
+}
+
 #[derive(Debug, Clone)]
 pub(crate) struct Latency {
     delay: f64,
@@ -13,7 +24,7 @@ pub(crate) struct Latency {
 
 impl Latency {
     pub fn new(delay: f64) -> Self {
-        Self { delay, pending: VecDeque::with_capacity(8), active: RateCommand::default() }
+        Self { delay, pending: VecDeque::with_capacity(INITIAL_CAPACITY), active: RateCommand::default() }
     }
 
     /// Forgets pending commands and makes `cmd` active at once.

@@ -23,10 +23,18 @@ use rand_chacha::ChaCha8Rng;
 use crate::control::{Estimate, RateCommand};
 use crate::frames::{GRAVITY, Vec3};
 use latency::Latency;
+pub(crate) use latency::queue_bytes as latency_queue_bytes;
 use rate_loop::RateLoop;
 use rigid_body::Inputs;
 use state::RawState;
 use wind::Wind;
+
+/// The number of equal physics steps `Plant::advance(duration)` takes at the rate loop's
+/// `rate_hz`: the nearest whole number, at least one. A float, so that a scenario check can
+/// compare counts too large for an integer.
+pub(crate) fn physics_steps(duration: f64, rate_hz: f64) -> f64 {
+    (duration * rate_hz).round().max(1.0)
+}
 
 /// The simulated quadrotor and its surroundings.
 #[derive(Debug, Clone)]
@@ -161,7 +169,7 @@ impl Plant {
     /// Advances by `duration` seconds in equal physics steps no longer than the rate loop's
     /// period (at least one step).
     pub fn advance(&mut self, duration: f64) {
-        let n = (duration * self.params.rate_loop.rate_hz).round().max(1.0) as usize;
+        let n = physics_steps(duration, self.params.rate_loop.rate_hz) as usize;
         let dt = duration / n as f64;
         for _ in 0..n {
             self.physics_step(dt);

@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::scenario::Invalid;
+use crate::scenario::bounds as b;
 use crate::vehicle::VehicleParams;
 
 /// How the rotor-drag matrix depends on the rotors' state.
@@ -143,5 +145,37 @@ impl PlantParams {
             gyroscopic: true,
             ..Self::ideal()
         }
+    }
+
+    /// Checks the vehicle and every effect against its range (`scenario::bounds`), and that
+    /// motor lag and gyroscopic torque come with rotors.
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        self.vehicle.validate()?;
+        b::DRAG.check_each(&self.drag)?;
+        b::KH.check(self.kh)?;
+        b::TORQUE_DRAG_A.check_each(&self.torque_drag_a)?;
+        b::TORQUE_DRAG_B.check_each(&self.torque_drag_b)?;
+        let r = &self.rate_loop;
+        b::RATE_LOOP_HZ.check(r.rate_hz)?;
+        b::RATE_LOOP_KP.check_each(&r.kp)?;
+        b::RATE_LOOP_KD.check_each(&r.kd)?;
+        b::LATENCY.check(self.latency)?;
+        let n = &self.noise;
+        b::NOISE_POSITION.check(n.position)?;
+        b::NOISE_VELOCITY.check(n.velocity)?;
+        b::NOISE_ATTITUDE.check(n.attitude)?;
+        b::NOISE_RATE.check(n.rate)?;
+        let w = &self.wind;
+        b::WIND_MEAN.check_each(&w.mean)?;
+        b::WIND_GUST_STD.check_each(&w.gust_std)?;
+        b::WIND_GUST_TIME_CONSTANT.check(w.gust_time_constant)?;
+        if self.actuation == Actuation::Ideal && (self.motor_lag || self.gyroscopic) {
+            return Err(Invalid::new(
+                "plant.actuation",
+                "ideal",
+                "`rotors` when plant.motor_lag or plant.gyroscopic is true",
+            ));
+        }
+        Ok(())
     }
 }

@@ -42,17 +42,56 @@ impl Invalid {
     pub fn new(key: impl Into<String>, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
         Self { key: key.into(), value: value.to_string(), allowed: allowed.into() }
     }
-}
 
-/// Checks that `x` is finite and satisfies `ok`, else an `Invalid` naming `key`.
-pub(crate) fn check(key: &str, x: f64, ok: impl Fn(f64) -> bool, allowed: &str) -> Result<(), Invalid> {
-    if x.is_finite() && ok(x) { Ok(()) } else { Err(Invalid::new(key, x, allowed)) }
-}
-
-/// `check` for each component of an array.
-pub(crate) fn check_all(key: &str, xs: &[f64], ok: impl Fn(f64) -> bool, allowed: &str) -> Result<(), Invalid> {
-    for (i, x) in xs.iter().enumerate() {
-        check(&format!("{key}[{i}]"), *x, &ok, allowed)?;
+    /// For a number, written as `number` writes it.
+    pub fn number(key: impl Into<String>, x: f64, allowed: impl Into<String>) -> Self {
+        Self::new(key, number(x), allowed)
     }
-    Ok(())
+}
+
+/// `x` as written in messages: plain decimals (`-0.5`, `20000`), but exponent form where
+/// that would be long, so that `1e-300` does not print as 300 zeros.
+pub(crate) fn number(x: f64) -> String {
+    let plain = x.to_string();
+    if plain.len() > 16 { format!("{x:e}") } else { plain }
+}
+
+/// A derived quantity (a period, a count) to six significant digits, for messages: `628.319`,
+/// `1e303`. Values given by the user go through `number`, which never rounds.
+pub(crate) fn rounded(x: f64) -> String {
+    fn trim(s: &str) -> &str {
+        if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.') } else { s }
+    }
+    if !x.is_finite() || x == 0.0 {
+        return x.to_string();
+    }
+    let magnitude = x.abs().log10().floor();
+    if (-4.0..15.0).contains(&magnitude) {
+        let decimals = (5.0 - magnitude).max(0.0) as usize;
+        trim(&format!("{x:.decimals$}")).to_string()
+    } else {
+        let s = format!("{x:.5e}");
+        match s.split_once('e') {
+            Some((mantissa, exponent)) => format!("{}e{exponent}", trim(mantissa)),
+            None => s,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_are_exact_and_derived_quantities_short() {
+        assert_eq!(number(-0.5), "-0.5");
+        assert_eq!(number(20_000.0), "20000");
+        assert_eq!(number(1e-300), "1e-300");
+        assert_eq!(number(1e300), "1e300");
+        assert_eq!(rounded(std::f64::consts::TAU * 100.0), "628.319");
+        assert_eq!(rounded(9.999999999999998e302), "1e303");
+        assert_eq!(rounded(12_000_000.0), "12000000");
+        assert_eq!(rounded(0.05), "0.05");
+        assert_eq!(rounded(1.0), "1");
+    }
 }

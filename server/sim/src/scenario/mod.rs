@@ -1,21 +1,32 @@
 //! Scenarios: a TOML file that describes a run completely (vehicle, plant effects, controller,
 //! trajectory, rates, duration, seed). Parsing is strict: an unknown key or a bad value is an
 //! error naming the source, the key and what is allowed.
+//!
+//! Reading is two stages: serde decodes the text into [`ScenarioFile`] (types and unknown
+//! keys), then each section's `validate`, beside its type, checks the values against
+//! [`bounds`] and against each other. Every number has a finite range and the products that
+//! multiply one env's work have caps, so a scenario from an untrusted client costs a bounded
+//! amount; [`Scenario::cost`] says how much.
 
+pub mod bounds;
+mod cost;
 mod error;
 mod schema;
 
+pub use cost::ScenarioCost;
 pub use error::ScenarioError;
 pub use schema::{ControllerSpec, ControllerVariant, PlantPreset, PlantSpec, RunSpec, ScenarioFile};
 
-use error::{Invalid, check, check_all};
+pub(crate) use error::{Invalid, number, rounded};
+
+use bounds::{self as b, Limit};
 
 use crate::control::{ControllerParams, DragCoefficients};
 use crate::crash::CrashLimits;
 use crate::env::EnvSpec;
 use crate::flight::Flight;
-use crate::plant::{Actuation, PlantParams};
-use crate::trajectory::{HeadingSpec, PathSpec, Reference};
+use crate::plant::PlantParams;
+use crate::trajectory::{HeadingSpec, PathSpec, Reference, TrajectoryError};
 
 /// A validated scenario, ready to fly.
 #[derive(Debug, Clone)]
@@ -93,7 +104,7 @@ impl Scenario {
 
     /// Number of control steps in warm-up plus duration.
     pub fn total_steps(&self) -> usize {
-        ((self.warmup + self.duration) * self.control_hz).round() as usize
+        episode_steps(self.warmup, self.duration, self.control_hz) as usize
     }
 
     /// Number of warm-up control steps.
@@ -117,52 +128,31 @@ fn parse(text: &str, source_name: &str) -> Result<ScenarioFile, ScenarioError> {
 }
 
 fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
+    file.validate_text()?;
     let plant = resolve_plant(&file)?;
     let c = &file.controller;
-    check(
-        "controller.rate_hz",
-        c.rate_hz,
-        |x| x > 0.0 && x <= plant.rate_loop.rate_hz,
-        "a rate in Hz, > 0 and <= plant.rate_loop.rate_hz",
-    )?;
-    if !c.drag.is_finite() {
-        return Err(Invalid::new("controller.drag", format!("{:?}", c.drag), "finite numbers"));
-    }
-    let g = &c.gains;
-    for (k, x) in [
-        ("kp_xy", g.kp_xy),
-        ("kd_xy", g.kd_xy),
-        ("kp_z", g.kp_z),
-        ("kd_z", g.kd_z),
-        ("k_rp", g.k_rp),
-        ("k_yaw", g.k_yaw),
-        ("max_pos_err_xy", g.max_pos_err_xy),
-        ("max_pos_err_z", g.max_pos_err_z),
-        ("max_vel_err_xy", g.max_vel_err_xy),
-        ("max_vel_err_z", g.max_vel_err_z),
-        ("min_collective", g.min_collective),
-    ] {
-        check(&format!("controller.gains.{k}"), x, |x| x >= 0.0, "a finite number >= 0")?;
-    }
+    c.validate(plant.rate_loop.rate_hz)?;
     let drag = match c.variant {
         ControllerVariant::NoDrag => DragCoefficients::NONE,
         ControllerVariant::DragAware => c.drag,
     };
     let controller = ControllerParams { drag, gains: c.gains, rate_feedforward_midpoint: c.rate_feedforward_midpoint };
 
-    let reference =
-        file.trajectory.build(&file.heading).map_err(|e| Invalid::new("trajectory", "(see message)", e.to_string()))?;
-
-    let (warmup, duration) = resolve_run(&file.run, reference.period())?;
-    validate_env(&file.env)?;
-    let cr = &file.crash;
-    check("crash.max_position_error", cr.max_position_error, |x| x > 0.0, "a distance in m, > 0")?;
-    check("crash.ground_z", cr.ground_z, |_| true, "a finite height in m")?;
-    for i in 0..3 {
-        if cr.box_min[i].partial_cmp(&cr.box_max[i]) != Some(std::cmp::Ordering::Less) {
-            return Err(Invalid::new(format!("crash.box_min[{i}]"), cr.box_min[i], "finite and below crash.box_max"));
+    let reference = file.trajectory.build(&file.heading).map_err(|e| match e {
+        TrajectoryError::InvalidValue { key, value, allowed } => Invalid::number(key, value, allowed),
+        TrajectoryError::Conflict { first, second, hint } => {
+            Invalid::new(first, format!("(given with `{second}`)"), hint)
         }
+    })?;
+
+    let (warmup, duration) = file.run.resolve(reference.period())?;
+    check_episode_steps(&file.run, warmup, duration, c.rate_hz)?;
+    file.env.validate()?;
+    check_commands_in_flight(b::LATENCY.key, plant.latency, c.rate_hz)?;
+    if let Some([_, hi]) = file.env.randomize.latency {
+        check_commands_in_flight(b::RANDOMIZE_LATENCY.key, hi, c.rate_hz)?;
     }
+    file.crash.validate()?;
     Ok(Scenario {
         name: file.name.clone(),
         description: file.description.clone(),
@@ -176,57 +166,53 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         reference,
         warmup,
         duration,
-        crash: *cr,
+        crash: file.crash,
         env: file.env.clone(),
         file,
     })
 }
 
-fn resolve_run(run: &RunSpec, period: Option<f64>) -> Result<(f64, f64), Invalid> {
-    let need_period = |key: &str| {
-        period.ok_or_else(|| {
-            Invalid::new(
-                key,
-                "loops",
-                "only for periodic trajectories (constant-speed circle or lemniscate); use a time in s",
-            )
-        })
-    };
-    let duration = match (run.duration, run.loops) {
-        (Some(d), None) => {
-            check("run.duration", d, |x| x > 0.0, "a time in s, > 0")?;
-            d
-        }
-        (None, Some(n)) => {
-            check("run.loops", n, |x| x > 0.0, "a number of loops, > 0")?;
-            n * need_period("run.loops")?
-        }
-        (None, None) => {
-            return Err(Invalid::new("run", "neither", "give run.duration (s) or run.loops"));
-        }
-        (Some(_), Some(_)) => {
-            return Err(Invalid::new("run", "both duration and loops", "give only one of run.duration and run.loops"));
-        }
-    };
-    let warmup = match (run.warmup, run.warmup_loops) {
-        (None, None) => 0.0,
-        (Some(w), None) => {
-            check("run.warmup", w, |x| x >= 0.0, "a time in s, >= 0")?;
-            w
-        }
-        (None, Some(n)) => {
-            check("run.warmup_loops", n, |x| x >= 0.0, "a number of loops, >= 0")?;
-            n * need_period("run.warmup_loops")?
-        }
-        (Some(_), Some(_)) => {
-            return Err(Invalid::new(
-                "run",
-                "both warmup and warmup_loops",
-                "give only one of run.warmup and run.warmup_loops",
-            ));
-        }
-    };
-    Ok((warmup, duration))
+/// Control steps of warm-up plus duration, as `Scenario::total_steps` counts them; a float
+/// so that a check can compare counts too large for an integer.
+fn episode_steps(warmup: f64, duration: f64, control_hz: f64) -> f64 {
+    ((warmup + duration) * control_hz).round()
+}
+
+fn check_episode_steps(run: &RunSpec, warmup: f64, duration: f64, control_hz: f64) -> Result<(), Invalid> {
+    let Limit { name, max } = b::CONTROL_STEPS_PER_EPISODE;
+    let steps = episode_steps(warmup, duration, control_hz);
+    if steps <= max as f64 {
+        return Ok(());
+    }
+    let (key, value) = run.length_key();
+    Err(Invalid::number(
+        key,
+        value,
+        format!(
+            "at most {max} {name} in warm-up plus duration: {} s at controller.rate_hz = {} Hz, where this gives {}",
+            rounded(max as f64 / control_hz),
+            number(control_hz),
+            rounded(steps)
+        ),
+    ))
+}
+
+/// A latency of `latency` s at the control rate keeps `latency * control_hz` commands queued
+/// per env.
+fn check_commands_in_flight(key: &str, latency: f64, control_hz: f64) -> Result<(), Invalid> {
+    let Limit { name, max } = b::COMMANDS_IN_FLIGHT;
+    if latency * control_hz <= max as f64 {
+        return Ok(());
+    }
+    Err(Invalid::number(
+        key,
+        latency,
+        format!(
+            "a delay in s of at most {max} control periods ({} s at controller.rate_hz = {} Hz): at most {max} {name}",
+            rounded(max as f64 / control_hz),
+            number(control_hz)
+        ),
+    ))
 }
 
 fn resolve_plant(file: &ScenarioFile) -> Result<PlantParams, Invalid> {
@@ -272,105 +258,6 @@ fn resolve_plant(file: &ScenarioFile) -> Result<PlantParams, Invalid> {
     if let Some(x) = s.wind {
         p.wind = x;
     }
-    validate_plant(&p)?;
+    p.validate()?;
     Ok(p)
-}
-
-fn validate_plant(p: &PlantParams) -> Result<(), Invalid> {
-    let v = &p.vehicle;
-    check("vehicle.mass", v.mass, |x| x > 0.0, "a mass in kg, > 0")?;
-    check_all("vehicle.inertia", &v.inertia, |x| x > 0.0, "moments of inertia in kg m^2, > 0")?;
-    check("vehicle.arm_x", v.arm_x, |x| x > 0.0, "a length in m, > 0")?;
-    check("vehicle.arm_y", v.arm_y, |x| x > 0.0, "a length in m, > 0")?;
-    check(
-        "vehicle.thrust_to_weight",
-        v.thrust_to_weight,
-        |x| x > 1.0,
-        "a ratio > 1 (the vehicle must be able to hover)",
-    )?;
-    check(
-        "vehicle.rotor_thrust_min",
-        v.rotor_thrust_min,
-        |x| x >= 0.0 && x < v.rotor_thrust_max(),
-        "a thrust in N, >= 0 and below the rotor maximum",
-    )?;
-    check("vehicle.yaw_moment_ratio", v.yaw_moment_ratio, |x| x > 0.0, "a length in m, > 0")?;
-    check("vehicle.thrust_coefficient", v.thrust_coefficient, |x| x > 0.0, "N/(rad/s)^2, > 0")?;
-    check("vehicle.rotor_inertia", v.rotor_inertia, |x| x >= 0.0, "kg m^2, >= 0")?;
-    check("vehicle.motor_time_constant", v.motor_time_constant, |x| x >= 0.0, "a time in s, >= 0")?;
-    check_all("plant.drag", &p.drag, |x| x >= 0.0, "coefficients in 1/s, >= 0")?;
-    check("plant.kh", p.kh, |x| x >= 0.0, "1/m, >= 0")?;
-    check_all("plant.torque_drag_a", &p.torque_drag_a, |x| x >= 0.0, ">= 0")?;
-    check_all("plant.torque_drag_b", &p.torque_drag_b, |x| x >= 0.0, ">= 0")?;
-    check(
-        "plant.rate_loop.rate_hz",
-        p.rate_loop.rate_hz,
-        |x| (50.0..=20_000.0).contains(&x),
-        "a rate in Hz between 50 and 20000 (1000 default, 4000 as on the paper's flight controller)",
-    )?;
-    check_all("plant.rate_loop.kp", &p.rate_loop.kp, |x| x >= 0.0, "gains in 1/s, >= 0")?;
-    check_all("plant.rate_loop.kd", &p.rate_loop.kd, |x| x >= 0.0, "gains, >= 0")?;
-    check("plant.latency", p.latency, |x| (0.0..=1.0).contains(&x), "a delay in s between 0 and 1")?;
-    let n = &p.noise;
-    check_all(
-        "plant.noise",
-        &[n.position, n.velocity, n.attitude, n.rate],
-        |x| x >= 0.0,
-        "standard deviations, >= 0 (position, velocity, attitude, rate)",
-    )?;
-    check_all("plant.wind.mean", &p.wind.mean, |_| true, "finite velocities in m/s")?;
-    check_all("plant.wind.gust_std", &p.wind.gust_std, |x| x >= 0.0, "standard deviations in m/s, >= 0")?;
-    check("plant.wind.gust_time_constant", p.wind.gust_time_constant, |x| x >= 0.0, "a time in s, >= 0")?;
-    if p.actuation == Actuation::Ideal && (p.motor_lag || p.gyroscopic) {
-        return Err(Invalid::new(
-            "plant.actuation",
-            "ideal",
-            "`rotors` when plant.motor_lag or plant.gyroscopic is true",
-        ));
-    }
-    Ok(())
-}
-
-fn validate_env(e: &EnvSpec) -> Result<(), Invalid> {
-    if e.horizons.len() > 16 {
-        return Err(Invalid::new(
-            "env.horizons",
-            format!("{} entries", e.horizons.len()),
-            "at most 16 look-ahead times",
-        ));
-    }
-    check_all("env.horizons", &e.horizons, |x| (0.0..=10.0).contains(&x), "look-ahead times in s between 0 and 10")?;
-    check("env.residual.collective", e.residual.collective, |x| x >= 0.0, "a bound in m/s^2, >= 0")?;
-    check_all("env.residual.rates", &e.residual.rates, |x| x >= 0.0, "bounds in rad/s, >= 0")?;
-    check_all("env.ctbr.rates", &e.ctbr.rates, |x| x > 0.0, "limits in rad/s, > 0")?;
-    let w = &e.reward;
-    check_all(
-        "env.reward",
-        &[w.position, w.velocity, w.effort, w.smoothness, w.crash],
-        |x| x >= 0.0,
-        "weights >= 0 (position, velocity, effort, smoothness, crash)",
-    )?;
-    let r = &e.randomize;
-    let ranges: [(&str, Option<[f64; 2]>, f64, f64); 7] = [
-        ("mass_scale", r.mass_scale, 0.1, 10.0),
-        ("drag_scale", r.drag_scale, 0.0, 10.0),
-        ("kh_scale", r.kh_scale, 0.0, 10.0),
-        ("motor_time_constant", r.motor_time_constant, 0.0, 1.0),
-        ("latency", r.latency, 0.0, 1.0),
-        ("wind_speed", r.wind_speed, 0.0, 30.0),
-        ("speed_scale", r.speed_scale, 0.01, 10.0),
-    ];
-    for (name, range, min, max) in ranges {
-        if let Some([lo, hi]) = range {
-            let ok = lo.is_finite() && hi.is_finite() && min <= lo && lo <= hi && hi <= max;
-            if !ok {
-                return Err(Invalid::new(
-                    format!("env.randomize.{name}"),
-                    format!("[{lo}, {hi}]"),
-                    format!("a range [lo, hi] with {min} <= lo <= hi <= {max}"),
-                ));
-            }
-        }
-    }
-    Ok(())
 }

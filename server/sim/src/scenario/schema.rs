@@ -1,5 +1,6 @@
 //! The scenario file as written: every section and key, decoded strictly by serde.
-//! `mod.rs` validates it and resolves presets into the typed parameters.
+//! `mod.rs` validates it and resolves presets into the typed parameters; the checks of the
+//! sections defined here sit beside them.
 
 use serde::{Deserialize, Serialize};
 
@@ -9,6 +10,9 @@ use crate::env::EnvSpec;
 use crate::plant::{Actuation, DragModel, NoiseParams, RateLoopParams, WindParams};
 use crate::trajectory::{HeadingSpec, PathSpec};
 use crate::vehicle::VehicleParams;
+
+use super::bounds::{self as b, Limit};
+use super::error::{Invalid, number, rounded};
 
 /// A whole scenario file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -45,6 +49,14 @@ pub struct ScenarioFile {
     /// How the scenario is exposed as an RL environment.
     #[serde(default)]
     pub env: EnvSpec,
+}
+
+impl ScenarioFile {
+    /// Checks the lengths of the string keys, which are echoed in replies and logs.
+    pub(crate) fn validate_text(&self) -> Result<(), Invalid> {
+        b::NAME.check_len(self.name.len())?;
+        b::DESCRIPTION.check_len(self.description.len())
+    }
 }
 
 /// Duration and measurement window.
@@ -142,5 +154,108 @@ impl Default for ControllerSpec {
             gains: Gains::default(),
             rate_feedforward_midpoint: true,
         }
+    }
+}
+
+impl RunSpec {
+    /// The warm-up and the measured time, s. A number of loops needs the trajectory's
+    /// `period` (s), and the time it gives must lie in the time's range too, because the
+    /// period can be long.
+    pub(crate) fn resolve(&self, period: Option<f64>) -> Result<(f64, f64), Invalid> {
+        let loops = |bound: &b::Bound, time: &b::Bound, n: f64| -> Result<f64, Invalid> {
+            bound.check(n)?;
+            let Some(period) = period else {
+                return Err(Invalid::new(
+                    bound.key,
+                    "loops",
+                    "only for periodic trajectories (constant-speed circle or lemniscate); use a time in s",
+                ));
+            };
+            let t = n * period;
+            if time.contains(t) {
+                Ok(t)
+            } else {
+                Err(Invalid::number(
+                    bound.key,
+                    n,
+                    format!(
+                        "{}, and as many loops of the {} s period ({} s) must be {}",
+                        bound.allowed(),
+                        rounded(period),
+                        rounded(t),
+                        time.allowed()
+                    ),
+                ))
+            }
+        };
+        let duration = match (self.duration, self.loops) {
+            (Some(d), None) => b::RUN_DURATION.check(d)?,
+            (None, Some(n)) => loops(&b::RUN_LOOPS, &b::RUN_DURATION, n)?,
+            (None, None) => {
+                return Err(Invalid::new("run", "neither", "give run.duration (s) or run.loops"));
+            }
+            (Some(_), Some(_)) => {
+                return Err(Invalid::new(
+                    "run",
+                    "both duration and loops",
+                    "give only one of run.duration and run.loops",
+                ));
+            }
+        };
+        let warmup = match (self.warmup, self.warmup_loops) {
+            (None, None) => 0.0,
+            (Some(w), None) => b::RUN_WARMUP.check(w)?,
+            (None, Some(n)) => loops(&b::RUN_WARMUP_LOOPS, &b::RUN_WARMUP, n)?,
+            (Some(_), Some(_)) => {
+                return Err(Invalid::new(
+                    "run",
+                    "both warmup and warmup_loops",
+                    "give only one of run.warmup and run.warmup_loops",
+                ));
+            }
+        };
+        Ok((warmup, duration))
+    }
+
+    /// The key that sets the measured time, to name in errors about the episode's length.
+    pub(crate) fn length_key(&self) -> (&'static str, f64) {
+        match (self.duration, self.loops) {
+            (None, Some(n)) => ("run.loops", n),
+            (d, _) => ("run.duration", d.unwrap_or(0.0)),
+        }
+    }
+}
+
+impl ControllerSpec {
+    /// Checks the rate, the drag coefficients and the gains. The rate must not exceed the
+    /// rate loop's (`rate_loop_hz`), which is also the physics rate, nor fall so far below it
+    /// that one control step runs more than `PHYSICS_STEPS_PER_CONTROL_STEP` physics steps.
+    pub(crate) fn validate(&self, rate_loop_hz: f64) -> Result<(), Invalid> {
+        let hz = b::CONTROL_RATE_HZ.check(self.rate_hz)?;
+        if hz > rate_loop_hz {
+            return Err(Invalid::number(
+                b::CONTROL_RATE_HZ.key,
+                hz,
+                format!("a rate in Hz, > 0 and <= plant.rate_loop.rate_hz ({})", number(rate_loop_hz)),
+            ));
+        }
+        let steps = crate::plant::physics_steps(1.0 / hz, rate_loop_hz);
+        let Limit { name, max } = b::PHYSICS_STEPS_PER_CONTROL_STEP;
+        if steps > max as f64 {
+            return Err(Invalid::number(
+                b::CONTROL_RATE_HZ.key,
+                hz,
+                format!(
+                    "a rate in Hz, <= plant.rate_loop.rate_hz = {} and >= about plant.rate_loop.rate_hz / {max} = {}: \
+                     at most {max} {name}, round(plant.rate_loop.rate_hz / controller.rate_hz), where this rate \
+                     gives {}",
+                    number(rate_loop_hz),
+                    rounded(rate_loop_hz / max as f64),
+                    rounded(steps)
+                ),
+            ));
+        }
+        self.drag.validate()?;
+        self.gains.validate()
     }
 }

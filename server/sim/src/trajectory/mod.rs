@@ -15,6 +15,7 @@ mod random;
 mod reference;
 mod spec;
 
+pub(crate) use random::TERM_BYTES as RANDOM_TERM_BYTES;
 pub(crate) use spec::DEFAULT_SPEED;
 
 pub use circle::Plane;

@@ -41,6 +41,9 @@ struct SineTerm {
     phase: f64,
 }
 
+/// Heap bytes of one term, for the cost of a scenario's envs.
+pub(crate) const TERM_BYTES: usize = std::mem::size_of::<SineTerm>();
+
 /// `p_i(t) = c_i + sum_k A_ik sin(omega_ik t + phase_ik)` for each axis `i`.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct RandomSines {

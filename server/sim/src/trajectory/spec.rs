@@ -28,6 +28,7 @@ use super::phase::{Direction, PhaseLaw};
 use super::random::{RandomParams, RandomSines};
 use super::reference::{Motion, Reference};
 use crate::frames::Vec3;
+use crate::scenario::bounds::{self as b, Bound};
 
 /// Largest accepted `trajectory.terms`: far more than a smooth training signal needs, and it
 /// bounds the per-sample cost.
@@ -190,6 +191,7 @@ pub struct RandomSpec {
     /// Half-widths of the box per axis, m (>= 0, default `[1.5, 1.5, 0.5]`).
     pub extent: [f64; 3],
     /// Sinusoids per axis (1 ..= [`MAX_RANDOM_TERMS`], default 3).
+    #[serde(deserialize_with = "terms")]
     pub terms: usize,
     /// Shortest period, s (> 0, default 2).
     pub min_period: f64,
@@ -201,6 +203,15 @@ pub struct RandomSpec {
     pub a_max: f64,
     /// RNG seed (default 0); [`PathSpec::build_with_seed`] overrides it.
     pub seed: u64,
+}
+
+/// Decodes `terms` from any TOML integer: inside the internally tagged `[trajectory]` table
+/// serde's own error for a negative one would not name the key. The range is checked later,
+/// with the other values.
+fn terms<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+    let n = i64::deserialize(d)?;
+    usize::try_from(n)
+        .map_err(|_| serde::de::Error::custom(format!("`{}` = {n}: {}", b::TERMS.key, b::TERMS.allowed())))
 }
 
 impl Default for RandomSpec {
@@ -254,9 +265,9 @@ impl HeadingSpec {
     /// Validates the heading.
     fn build(&self) -> Result<Heading, TrajectoryError> {
         Ok(match *self {
-            HeadingSpec::Constant { psi } => Heading::Constant { psi: finite("heading.psi", psi)? },
+            HeadingSpec::Constant { psi } => Heading::Constant { psi: within(&b::PSI, psi)? },
             HeadingSpec::Rate { psi0, rate } => {
-                Heading::Rate { psi0: finite("heading.psi0", psi0)?, rate: finite("heading.rate", rate)? }
+                Heading::Rate { psi0: within(&b::PSI0, psi0)?, rate: within(&b::HEADING_RATE, rate)? }
             }
             HeadingSpec::Velocity {} => Heading::Velocity,
         })
@@ -278,19 +289,19 @@ impl PathSpec {
     pub fn build_with_seed(&self, heading: &HeadingSpec, seed: u64) -> Result<Reference, TrajectoryError> {
         let heading = heading.build()?;
         let motion = match self {
-            PathSpec::Hover(spec) => Motion::Hover(Hover::new(point("trajectory.position", spec.position)?)),
+            PathSpec::Hover(spec) => Motion::Hover(Hover::new(point(&POSITION_KEYS, &b::POSITION, spec.position)?)),
             PathSpec::Circle(spec) => {
-                let center = point("trajectory.center", spec.center)?;
-                let radius = positive("trajectory.radius", spec.radius)?;
-                let phase = finite("trajectory.phase", spec.phase)?;
+                let center = point(&CENTER_KEYS, &b::CENTER, spec.center)?;
+                let radius = within(&b::RADIUS, spec.radius)?;
+                let phase = within(&b::PHASE, spec.phase)?;
                 let circle = Circle::new(center, radius, spec.plane);
                 // The speed along a circle is r |theta'|.
                 let law = phase_law(spec.speed, spec.ramp, phase, spec.direction.sign() / radius)?;
                 Motion::Circle(circle, law)
             }
             PathSpec::Lemniscate(spec) => {
-                let center = point("trajectory.center", spec.center)?;
-                let size = positive("trajectory.size", spec.size)?;
+                let center = point(&CENTER_KEYS, &b::CENTER, spec.center)?;
+                let size = within(&b::SIZE, spec.size)?;
                 let curve = Lemniscate::new(center, size);
                 // `speed` is the maximum speed, a sqrt(2) |phi'| (P §VII-B: a = 2, speed 4
                 // gives phi' = sqrt(2)).
@@ -307,19 +318,12 @@ impl RandomSpec {
     /// Checks every field and returns the draw's parameters.
     fn validate(&self) -> Result<RandomParams, TrajectoryError> {
         const EXTENT_KEYS: [&str; 3] = ["trajectory.extent[0]", "trajectory.extent[1]", "trajectory.extent[2]"];
-        let center = point("trajectory.center", self.center)?;
-        for (key, extent) in EXTENT_KEYS.into_iter().zip(self.extent) {
-            non_negative(key, extent)?;
-        }
-        if !(1..=MAX_RANDOM_TERMS).contains(&self.terms) {
-            return Err(TrajectoryError::InvalidValue {
-                key: "trajectory.terms",
-                value: self.terms as f64,
-                allowed: format!("must be in 1..={MAX_RANDOM_TERMS}"),
-            });
-        }
-        let min_period = positive("trajectory.min_period", self.min_period)?;
-        let max_period = positive("trajectory.max_period", self.max_period)?;
+        let center = point(&CENTER_KEYS, &b::CENTER, self.center)?;
+        point(&EXTENT_KEYS, &b::EXTENT, self.extent)?;
+        // The bound's top is MAX_RANDOM_TERMS: each term is evaluated per axis at every sample.
+        within(&b::TERMS, self.terms as f64)?;
+        let min_period = within(&b::MIN_PERIOD, self.min_period)?;
+        let max_period = within(&b::MAX_PERIOD, self.max_period)?;
         if min_period > max_period {
             return Err(TrajectoryError::InvalidValue {
                 key: "trajectory.min_period",
@@ -333,8 +337,8 @@ impl RandomSpec {
             terms: self.terms,
             min_period,
             max_period,
-            v_max: positive("trajectory.v_max", self.v_max)?,
-            a_max: positive("trajectory.a_max", self.a_max)?,
+            v_max: within(&b::V_MAX, self.v_max)?,
+            a_max: within(&b::A_MAX, self.a_max)?,
         })
     }
 }
@@ -357,46 +361,37 @@ fn phase_law(
             hint: "give a constant speed or a ramp, not both",
         }),
         (speed, None) => {
-            let speed = positive("trajectory.speed", speed.unwrap_or(DEFAULT_SPEED))?;
+            let speed = within(&b::SPEED, speed.unwrap_or(DEFAULT_SPEED))?;
             Ok(PhaseLaw::Constant { theta0, rate: speed * rate_per_speed })
         }
         (None, Some(ramp)) => {
-            let max_speed = positive("trajectory.ramp.max_speed", ramp.max_speed)?;
-            let duration = positive("trajectory.ramp.duration", ramp.duration)?;
+            let max_speed = within(&b::RAMP_MAX_SPEED, ramp.max_speed)?;
+            let duration = within(&b::RAMP_DURATION, ramp.duration)?;
             Ok(PhaseLaw::Ramp { theta0, rate_max: max_speed * rate_per_speed, duration })
         }
     }
 }
 
-fn finite(key: &'static str, value: f64) -> Result<f64, TrajectoryError> {
-    if value.is_finite() {
+const CENTER_KEYS: [&str; 3] = ["trajectory.center[0]", "trajectory.center[1]", "trajectory.center[2]"];
+const POSITION_KEYS: [&str; 3] = ["trajectory.position[0]", "trajectory.position[1]", "trajectory.position[2]"];
+
+/// `value` if `bound` (from `scenario::bounds`) holds it, else an error naming its key.
+fn within(bound: &Bound, value: f64) -> Result<f64, TrajectoryError> {
+    within_as(bound.key, bound, value)
+}
+
+fn within_as(key: &'static str, bound: &Bound, value: f64) -> Result<f64, TrajectoryError> {
+    if bound.contains(value) {
         Ok(value)
     } else {
-        Err(TrajectoryError::InvalidValue { key, value, allowed: "must be finite".into() })
+        Err(TrajectoryError::InvalidValue { key, value, allowed: bound.allowed() })
     }
 }
 
-fn positive(key: &'static str, value: f64) -> Result<f64, TrajectoryError> {
-    if value.is_finite() && value > 0.0 {
-        Ok(value)
-    } else {
-        Err(TrajectoryError::InvalidValue { key, value, allowed: "must be finite and > 0".into() })
-    }
-}
-
-fn non_negative(key: &'static str, value: f64) -> Result<f64, TrajectoryError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(value)
-    } else {
-        Err(TrajectoryError::InvalidValue { key, value, allowed: "must be finite and >= 0".into() })
-    }
-}
-
-fn point(key: &'static str, xyz: [f64; 3]) -> Result<Vec3, TrajectoryError> {
-    for value in xyz {
-        if !value.is_finite() {
-            return Err(TrajectoryError::InvalidValue { key, value, allowed: "every component must be finite".into() });
-        }
+/// A point (or per-axis sizes) whose every component `bound` holds; `keys` name the components.
+fn point(keys: &[&'static str; 3], bound: &Bound, xyz: [f64; 3]) -> Result<Vec3, TrajectoryError> {
+    for (key, value) in keys.iter().zip(xyz) {
+        within_as(key, bound, value)?;
     }
     Ok(Vec3::from(xyz))
 }

@@ -1,0 +1,54 @@
+//! What one env of a scenario costs, so that a server can cap a request before building it.
+
+use super::Scenario;
+use crate::trajectory::PathSpec;
+
+/// The work and memory of one env of a scenario. A server multiplies each by the number of
+/// envs a request asks for and compares the product against its caps. Validation already
+/// bounds every field (`scenario::bounds`); these are the actual values for this scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ScenarioCost {
+    /// Physics steps per env step (per control step): each is one rate-loop tick, one mixer
+    /// call and one RK4 step with four rate evaluations, the unit of an env step's CPU time.
+    /// Exactly the count `Plant::advance` runs, `round(plant.rate_loop.rate_hz /
+    /// controller.rate_hz)`, at least 1. At most
+    /// [`PHYSICS_STEPS_PER_CONTROL_STEP`](super::bounds::PHYSICS_STEPS_PER_CONTROL_STEP).
+    pub physics_steps_per_control_step: u64,
+    /// Control steps in one episode, warm-up included: the step at which an env truncates
+    /// (`Scenario::total_steps`). At most
+    /// [`CONTROL_STEPS_PER_EPISODE`](super::bounds::CONTROL_STEPS_PER_EPISODE).
+    pub control_steps_per_episode: u64,
+    /// Bytes one env holds while it lives, an estimate that errs high: its `TrackEnv` with
+    /// the flight and plant inline, its copy of the observation horizons, the sinusoids of a
+    /// random trajectory, the latency queue at its largest (the randomised latency's top
+    /// included), and its rows of the batch's output buffers. Not counted: the scenario
+    /// itself, which all envs of a batch share, and the allocator's own overhead.
+    pub bytes_per_env: u64,
+}
+
+impl Scenario {
+    /// Physics steps one env step runs: `round(plant.rate_loop.rate_hz / controller.rate_hz)`,
+    /// at least 1 (see [`ScenarioCost::physics_steps_per_control_step`]). Multiplied by the
+    /// number of envs, it is the CPU cost of one step request in RK4 steps.
+    pub fn physics_steps_per_control_step(&self) -> u64 {
+        crate::plant::physics_steps(1.0 / self.control_hz, self.plant.rate_loop.rate_hz) as u64
+    }
+
+    /// The work and memory of one env of this scenario (see [`ScenarioCost`]).
+    pub fn cost(&self) -> ScenarioCost {
+        let obs_len = crate::env::observation_space(&self.env).len();
+        let horizons = self.env.horizons.len() * size_of::<f64>();
+        let sinusoids = match &self.path {
+            PathSpec::Random(spec) => 3 * spec.terms * crate::trajectory::RANDOM_TERM_BYTES,
+            PathSpec::Hover(_) | PathSpec::Circle(_) | PathSpec::Lemniscate(_) => 0,
+        };
+        let latency = self.env.randomize.latency.map_or(self.plant.latency, |[_, hi]| hi.max(self.plant.latency));
+        let queue = crate::plant::latency_queue_bytes(latency, self.control_hz);
+        let bytes = crate::env::batch_bytes_per_env(obs_len) + horizons + sinusoids + queue;
+        ScenarioCost {
+            physics_steps_per_control_step: self.physics_steps_per_control_step(),
+            control_steps_per_episode: self.total_steps() as u64,
+            bytes_per_env: bytes as u64,
+        }
+    }
+}
