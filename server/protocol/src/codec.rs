@@ -6,25 +6,27 @@ use serde::de::DeserializeOwned;
 
 use crate::PROTOCOL_VERSION;
 
-/// Largest message accepted, bytes: 1024 envs of a long observation fit many times over, and a
-/// forged length cannot force a huge allocation.
-pub const MAX_MESSAGE_BYTES: usize = 64 << 20;
+/// Largest request accepted, bytes. The largest legitimate requests are a step of 4096 envs
+/// (64 KiB of actions) and a make with an inline scenario; 1 MiB holds both many times over, and
+/// a forged length cannot force a larger allocation. The server sets Zenoh's own receive limit
+/// just above it, so nothing bigger is even reassembled.
+pub const MAX_REQUEST_BYTES: usize = 1 << 20;
 
-type Config = Configuration<LittleEndian, Fixint, Limit<MAX_MESSAGE_BYTES>>;
+type Config = Configuration<LittleEndian, Fixint, Limit<MAX_REQUEST_BYTES>>;
 
 fn config() -> Config {
-    bincode::config::standard().with_little_endian().with_fixed_int_encoding().with_limit::<MAX_MESSAGE_BYTES>()
+    bincode::config::standard().with_little_endian().with_fixed_int_encoding().with_limit::<MAX_REQUEST_BYTES>()
 }
 
 /// A payload that could not be decoded.
 #[derive(Debug, thiserror::Error)]
 pub enum DecodeError {
-    /// Larger than [`MAX_MESSAGE_BYTES`].
-    #[error("payload of {0} bytes exceeds the limit of {MAX_MESSAGE_BYTES} bytes")]
+    /// Larger than [`MAX_REQUEST_BYTES`].
+    #[error("payload of {0} bytes exceeds the limit of {MAX_REQUEST_BYTES} bytes")]
     TooLarge(usize),
-    /// A length inside the payload claims more than [`MAX_MESSAGE_BYTES`] (a forged or
+    /// A length inside the payload claims more than [`MAX_REQUEST_BYTES`] (a forged or
     /// corrupt length); nothing was allocated for it.
-    #[error("a length in the payload exceeds the limit of {MAX_MESSAGE_BYTES} bytes")]
+    #[error("a length in the payload exceeds the limit of {MAX_REQUEST_BYTES} bytes")]
     DeclaredTooLarge,
     /// The payload ends before the message does: truncated, or a length field claims more
     /// than was sent.
@@ -77,7 +79,7 @@ pub fn encode<T: Serialize>(msg: &T) -> Vec<u8> {
 /// Decodes a whole message of type `T`.
 pub fn decode<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, DecodeError> {
     let what = std::any::type_name::<T>().rsplit("::").next().unwrap_or("message");
-    if bytes.len() > MAX_MESSAGE_BYTES {
+    if bytes.len() > MAX_REQUEST_BYTES {
         return Err(DecodeError::TooLarge(bytes.len()));
     }
     let (msg, used) = bincode::serde::decode_from_slice(bytes, config()).map_err(|source| match source {

@@ -38,6 +38,21 @@ impl Operation {
     }
 }
 
+/// Liveliness key of one server: `quadzen/v1/servers/<server_id>`. Its presence says the
+/// server is up; a second server of the same id refuses to start while it is seen.
+pub fn server_token_key(server_id: &str) -> String {
+    format!("quadzen/v1/servers/{server_id}")
+}
+
+/// Whether `id` can be a server id: 1 to 64 of `[A-Za-z0-9_.-]` (no key-expression syntax),
+/// and not `servers`, whose keys would overlap the server tokens.
+pub fn valid_server_id(id: &str) -> bool {
+    (1..=64).contains(&id.len())
+        && id != "servers"
+        && id.chars().all(|c| c.is_ascii_alphanumeric() || "_.-".contains(c))
+        && !id.chars().all(|c| c == '.')
+}
+
 /// `quadzen/v1/<server_id>/<op>`.
 pub fn operation_key(server_id: &str, op: Operation) -> String {
     format!("quadzen/v1/{server_id}/{}", op.name())

@@ -4,21 +4,22 @@
 //!
 //! Encoding: bincode 2 with fixed-width little-endian integers, so arrays sit at known offsets
 //! (`Vec<f32>` is a u64 length then the values) and Python reads them with `numpy.frombuffer`.
-//! Decoding enforces [`MAX_MESSAGE_BYTES`].
+//! Decoding enforces [`MAX_REQUEST_BYTES`].
 
 mod codec;
 mod error;
 mod keys;
 mod messages;
 
-pub use codec::{DecodeError, MAX_MESSAGE_BYTES, decode, decode_request, encode};
-pub use error::{ErrorCode, ErrorReply};
-pub use keys::{Operation, client_token_key, clients_key, operation_key};
+pub use codec::{DecodeError, MAX_REQUEST_BYTES, decode, decode_request, encode};
+pub use error::{ErrorCode, ErrorReply, MAX_ERROR_MESSAGE_BYTES, truncate};
+pub use keys::{Operation, client_token_key, clients_key, operation_key, server_token_key, valid_server_id};
 pub use messages::{
     BatchReply, BatchReplyRef, CloseReply, CloseRequest, Hello, HelloReply, MakeReply, MakeRequest, ResetRequest,
     SpaceSpec, StepRequest,
 };
 
 /// The protocol version. Every request carries it first; the server refuses other versions.
-/// Version 2 added `BatchReply::command`.
-pub const PROTOCOL_VERSION: u32 = 2;
+/// Version 2 added `BatchReply::command`; version 3 made handles 128 random bits and added the
+/// `busy` error.
+pub const PROTOCOL_VERSION: u32 = 3;

@@ -79,8 +79,9 @@ pub struct SpaceSpec {
 /// `make` reply.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MakeReply {
-    /// The handle for reset, step and close.
-    pub handle: u64,
+    /// The handle for reset, step and close: 128 random bits, never reused, known only to the
+    /// client that made it (it is the capability to use the envs).
+    pub handle: u128,
     /// Number of envs.
     pub num_envs: u32,
     /// Observation space of one env.
@@ -109,7 +110,7 @@ pub struct ResetRequest {
     /// Protocol version of the client.
     pub version: u32,
     /// The handle.
-    pub handle: u64,
+    pub handle: u128,
     /// One seed per env, or empty to continue the episode streams.
     pub seeds: Vec<u64>,
     /// One flag per env (1 = reset), or empty to reset all.
@@ -122,7 +123,7 @@ pub struct StepRequest {
     /// Protocol version of the client.
     pub version: u32,
     /// The handle.
-    pub handle: u64,
+    pub handle: u128,
     /// N x 4 actions, row-major.
     pub actions: Vec<f32>,
 }
@@ -169,7 +170,7 @@ pub struct CloseRequest {
     /// Protocol version of the client.
     pub version: u32,
     /// The handle.
-    pub handle: u64,
+    pub handle: u128,
 }
 
 /// `close` reply.

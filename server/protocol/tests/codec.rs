@@ -16,10 +16,10 @@ fn a_forged_length_cannot_force_a_huge_allocation() {
     // version, handle, then a Vec<f32> length of 2^60 with no data behind it.
     let mut bytes = Vec::new();
     bytes.extend_from_slice(&PROTOCOL_VERSION.to_le_bytes());
-    bytes.extend_from_slice(&7u64.to_le_bytes());
+    bytes.extend_from_slice(&7u128.to_le_bytes());
     bytes.extend_from_slice(&(1u64 << 60).to_le_bytes());
     let err = decode_request::<StepRequest>(&bytes).expect_err("refused");
-    assert!(matches!(err, DecodeError::Truncated { len: 20, .. }), "{err}");
+    assert!(matches!(err, DecodeError::Truncated { len: 28, .. }), "{err}");
     assert!(err.to_string().contains("a length field claims more than was sent"), "{err}");
 }
 
@@ -36,16 +36,18 @@ fn too_short_for_a_version() {
 }
 
 #[test]
-fn step_request_layout_puts_actions_at_byte_20() {
-    let bytes = encode(&StepRequest { version: PROTOCOL_VERSION, handle: 9, actions: vec![1.5, -2.0] });
-    assert_eq!(bytes.len(), 4 + 8 + 8 + 2 * 4);
-    assert_eq!(&bytes[12..20], &2u64.to_le_bytes());
-    assert_eq!(&bytes[20..24], &1.5f32.to_le_bytes());
+fn step_request_layout_puts_actions_at_byte_28() {
+    let handle = 0x0123_4567_89ab_cdef_fedc_ba98_7654_3210u128;
+    let bytes = encode(&StepRequest { version: PROTOCOL_VERSION, handle, actions: vec![1.5, -2.0] });
+    assert_eq!(bytes.len(), 4 + 16 + 8 + 2 * 4);
+    assert_eq!(&bytes[4..20], &handle.to_le_bytes());
+    assert_eq!(&bytes[20..28], &2u64.to_le_bytes());
+    assert_eq!(&bytes[28..32], &1.5f32.to_le_bytes());
 }
 
 proptest! {
     #[test]
-    fn step_requests_round_trip(handle in any::<u64>(), actions in proptest::collection::vec(any::<f32>(), 0..64)) {
+    fn step_requests_round_trip(handle in any::<u128>(), actions in proptest::collection::vec(any::<f32>(), 0..64)) {
         let msg = StepRequest { version: PROTOCOL_VERSION, handle, actions };
         let back: StepRequest = decode_request(&encode(&msg)).expect("round trip");
         prop_assert_eq!(back.handle, msg.handle);
@@ -98,4 +100,11 @@ fn borrowed_batch_reply_encodes_like_the_owned_one() {
         reset_mask: &owned.reset_mask,
     };
     assert_eq!(encode(&owned), encode(&borrowed));
+}
+
+#[test]
+fn a_request_over_the_limit_is_refused_before_decoding() {
+    let mut bytes = encode(&Hello { version: PROTOCOL_VERSION });
+    bytes.resize(MAX_REQUEST_BYTES + 1, 0);
+    assert!(matches!(decode_request::<Hello>(&bytes), Err(DecodeError::TooLarge(n)) if n == MAX_REQUEST_BYTES + 1));
 }

@@ -24,6 +24,9 @@ fn write<T: Serialize + DeserializeOwned + PartialEq + std::fmt::Debug>(name: &s
     std::fs::write(dir.join(format!("{name}.json")), json + "\n").expect("write json");
 }
 
+/// A handle whose 16 bytes all differ, so a byte-order slip cannot pass.
+const HANDLE: u128 = 0x0f1e_2d3c_4b5a_6978_8796_a5b4_c3d2_e1f0;
+
 fn space(names: &[&str], low: f32, high: f32) -> SpaceSpec {
     SpaceSpec {
         shape: vec![names.len() as u32],
@@ -59,7 +62,7 @@ fn golden_vectors_of_every_message() {
             num_envs: 3,
             seed: 12345678901234,
             autoreset: 1,
-            viewer: "save=/tmp/flight.rrd".into(),
+            viewer: "save=flight.rrd".into(),
             view_envs: vec![0, 2],
             view_run: "drag-aware".into(),
             recording_id: "compare-0001".into(),
@@ -68,7 +71,7 @@ fn golden_vectors_of_every_message() {
     write(
         "make_reply",
         &MakeReply {
-            handle: 7,
+            handle: HANDLE,
             num_envs: 3,
             observation: space(&["pos_err_x", "pos_err_y"], f32::NEG_INFINITY, f32::INFINITY),
             action: space(&["d_c_cmd", "d_w_x", "d_w_y", "d_w_z"], -1.0, 1.0),
@@ -83,13 +86,13 @@ fn golden_vectors_of_every_message() {
     );
     write(
         "reset_request",
-        &ResetRequest { version: PROTOCOL_VERSION, handle: 7, seeds: vec![1, 2, 3], mask: vec![1, 0, 1] },
+        &ResetRequest { version: PROTOCOL_VERSION, handle: HANDLE, seeds: vec![1, 2, 3], mask: vec![1, 0, 1] },
     );
     write(
         "step_request",
         &StepRequest {
             version: PROTOCOL_VERSION,
-            handle: 7,
+            handle: HANDLE,
             actions: vec![0.5, -0.25, 0.0, 1.0, -1.0, 0.125, 0.75, -0.5],
         },
     );
@@ -112,7 +115,7 @@ fn golden_vectors_of_every_message() {
             reset_mask: vec![0, 1],
         },
     );
-    write("close_request", &CloseRequest { version: PROTOCOL_VERSION, handle: 7 });
+    write("close_request", &CloseRequest { version: PROTOCOL_VERSION, handle: HANDLE });
     write("close_reply", &CloseReply { closed: 1 });
     write(
         "error_reply",

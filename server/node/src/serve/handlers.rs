@@ -2,11 +2,10 @@
 //! here, so every case is testable directly.
 
 use std::sync::Arc;
-use std::time::Instant;
 
 use quadzen_protocol::{
     BatchReplyRef, CloseReply, CloseRequest, DecodeError, ErrorCode, ErrorReply, Hello, HelloReply, MakeReply,
-    MakeRequest, Operation, PROTOCOL_VERSION, ResetRequest, SpaceSpec, StepRequest, decode_request, encode,
+    MakeRequest, Operation, PROTOCOL_VERSION, ResetRequest, SpaceSpec, StepRequest, decode_request, encode, truncate,
 };
 use quadzen_sim::Scenario;
 use quadzen_sim::env::{
@@ -15,31 +14,52 @@ use quadzen_sim::env::{
 };
 
 use super::overrides;
-use super::registry::{Handle, Registry, lock};
+use super::registry::{Handle, HandleId, Registry, lock};
 use super::view;
+use super::viewer_policy::ViewerPolicy;
 use crate::scenarios::BUILTIN;
 
-/// Limits that keep one client from taking the server down.
+/// Limits that keep one client from taking the server down. `docs/security.md` lists them.
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {
     /// Envs in one handle.
     pub max_envs_per_handle: usize,
     /// Envs over all handles.
     pub max_envs_total: usize,
+    /// Physics steps one `step` request may cost: envs x physics sub-steps per control step.
+    pub max_step_cost: u64,
 }
 
 impl Default for Limits {
     fn default() -> Self {
-        Self { max_envs_per_handle: 4096, max_envs_total: 16384 }
+        Self { max_envs_per_handle: 4096, max_envs_total: 16384, max_step_cost: DEFAULT_MAX_STEP_COST }
     }
 }
 
-/// The server's state: handles and limits.
+/// 4096 envs of the realistic plant cost about 4096 x 18 physics steps a step; the default
+/// leaves room for finer plants at full size, and bounds one request to well under a second.
+pub const DEFAULT_MAX_STEP_COST: u64 = 4096 * 64;
+/// Longest client id, bytes (the client sends 32 hex digits).
+const MAX_CLIENT_ID_BYTES: usize = 128;
+/// Longest scenario in a `make`: a built-in name or inline TOML, bytes.
+const MAX_SCENARIO_BYTES: usize = 256 << 10;
+/// Longest overrides JSON, bytes.
+const MAX_OVERRIDES_BYTES: usize = 64 << 10;
+/// Most memory one handle's envs may hold, bytes (4096 envs of `train_random` take a few MiB).
+const MAX_HANDLE_BYTES: u64 = 256 << 20;
+/// Most envs one handle may view (each viewed env logs every step).
+const MAX_VIEW_ENVS: usize = 16;
+/// How much of a client's input an error message quotes, bytes.
+const QUOTE_BYTES: usize = 200;
+
+/// The server's state: handles, limits and what viewers a request may ask for.
 pub struct Server {
     /// Live handles.
     pub registry: Registry,
     /// Limits.
     pub limits: Limits,
+    /// Where a request may send recordings.
+    pub viewers: ViewerPolicy,
 }
 
 type Reply = Result<Vec<u8>, ErrorReply>;
@@ -74,8 +94,8 @@ fn space(b: BoxSpace) -> SpaceSpec {
 
 impl Server {
     /// A server with no handles.
-    pub fn new(limits: Limits) -> Self {
-        Self { registry: Registry::default(), limits }
+    pub fn new(limits: Limits, viewers: ViewerPolicy) -> Self {
+        Self { registry: Registry::default(), limits, viewers }
     }
 
     /// Handles one request of operation `op`.
@@ -99,7 +119,7 @@ impl Server {
                 .into(),
             scenarios: BUILTIN.iter().map(|(n, _)| n.to_string()).collect(),
             live_handles: self.registry.len() as u64,
-            live_envs: self.registry.total_envs() as u64,
+            live_envs: self.registry.envs_in_use() as u64,
         }))
     }
 
@@ -112,15 +132,17 @@ impl Server {
                 format!("num_envs = {n}: must be between 1 and {}", self.limits.max_envs_per_handle),
             ));
         }
-        if self.registry.total_envs() + n > self.limits.max_envs_total {
-            return Err(ErrorReply::new(
-                ErrorCode::Limit,
-                format!(
-                    "the server already runs {} envs; {n} more exceed its limit of {}",
-                    self.registry.total_envs(),
-                    self.limits.max_envs_total
-                ),
-            ));
+        for (field, len, max) in [
+            ("client_id", req.client_id.len(), MAX_CLIENT_ID_BYTES),
+            ("scenario", req.scenario.len(), MAX_SCENARIO_BYTES),
+            ("overrides_json", req.overrides_json.len(), MAX_OVERRIDES_BYTES),
+        ] {
+            if len > max {
+                return Err(ErrorReply::new(
+                    ErrorCode::TooLarge,
+                    format!("{field} of {len} bytes exceeds the limit of {max} bytes"),
+                ));
+            }
         }
         let autoreset = match req.autoreset {
             0 => AutoresetMode::NextStep,
@@ -135,6 +157,29 @@ impl Server {
         };
         // Checked even without a viewer, so a name is refused the same way whether viewing is on.
         view::check_names(&req.view_run, &req.recording_id).map_err(|e| ErrorReply::new(ErrorCode::Malformed, e))?;
+        if req.view_envs.len() > MAX_VIEW_ENVS {
+            return Err(ErrorReply::new(
+                ErrorCode::Malformed,
+                format!("view_envs: {} envs asked for, at most {MAX_VIEW_ENVS} may be viewed", req.view_envs.len()),
+            ));
+        }
+        // The viewer is checked against the server's policy before anything is built.
+        let sink = if req.viewer.is_empty() {
+            None
+        } else {
+            Some(self.viewers.sink(&req.viewer).map_err(|e| ErrorReply::new(e.code(), e.to_string()))?)
+        };
+        // Taken before the scenario is built, in one atomic step: concurrent makes cannot
+        // together exceed the limit, and a refused make gives the envs back on return.
+        let capacity = self.registry.reserve(n, self.limits.max_envs_total).map_err(|in_use| {
+            ErrorReply::new(
+                ErrorCode::Limit,
+                format!(
+                    "the server already runs {in_use} envs; {n} more exceed its limit of {}",
+                    self.limits.max_envs_total
+                ),
+            )
+        })?;
         let (text, source) = if req.inline == 1 {
             (req.scenario.clone(), "inline scenario".to_string())
         } else {
@@ -144,7 +189,11 @@ impl Server {
                     let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
                     return Err(ErrorReply::new(
                         ErrorCode::BadScenario,
-                        format!("unknown scenario `{}`; built-in: {}", req.scenario, names.join(", ")),
+                        format!(
+                            "unknown scenario `{}`; built-in: {}",
+                            truncate(req.scenario.clone(), QUOTE_BYTES),
+                            names.join(", ")
+                        ),
                     ));
                 }
             }
@@ -154,21 +203,46 @@ impl Server {
         } else {
             let merged = overrides::apply(&text, &req.overrides_json)
                 .map_err(|e| ErrorReply::new(ErrorCode::BadScenario, format!("{source}: {e:#}")))?;
-            (merged, format!("{source} with overrides {}", req.overrides_json))
+            (merged, format!("{source} with overrides {}", truncate(req.overrides_json.clone(), QUOTE_BYTES)))
         };
         let scenario =
             Scenario::from_toml(&text, &source).map_err(|e| ErrorReply::new(ErrorCode::BadScenario, e.to_string()))?;
+        let per_env = scenario.cost();
+        let steps = per_env.physics_steps_per_control_step.saturating_mul(n as u64);
+        if steps > self.limits.max_step_cost {
+            return Err(ErrorReply::new(
+                ErrorCode::Limit,
+                format!(
+                    "{n} envs x {} physics steps per control step = {steps} physics steps per step request, \
+                     over this server's limit of {}; use fewer envs or a coarser plant",
+                    per_env.physics_steps_per_control_step, self.limits.max_step_cost
+                ),
+            ));
+        }
+        let bytes = per_env.bytes_per_env.saturating_mul(n as u64);
+        if bytes > MAX_HANDLE_BYTES {
+            return Err(ErrorReply::new(
+                ErrorCode::Limit,
+                format!(
+                    "{n} envs x {} bytes each = {bytes} bytes, over the limit of {MAX_HANDLE_BYTES} bytes per handle; \
+                     use fewer envs, a shorter latency or fewer random-trajectory terms",
+                    per_env.bytes_per_env
+                ),
+            ));
+        }
         let scenario = Arc::new(scenario);
-        let (viewers, viewer_status) = if req.viewer.is_empty() {
-            (Vec::new(), String::new())
-        } else {
-            let view = view::ViewRequest {
-                spec: &req.viewer,
-                envs: &req.view_envs,
-                run: &req.view_run,
-                recording_id: &req.recording_id,
-            };
-            view::open(&view, &scenario, n).map_err(|e| ErrorReply::new(ErrorCode::Malformed, format!("{e:#}")))?
+        let (viewers, viewer_status) = match sink {
+            None => (Vec::new(), String::new()),
+            Some(sink) => {
+                let view = view::ViewRequest {
+                    sink: &sink,
+                    spec: &req.viewer,
+                    envs: &req.view_envs,
+                    run: &req.view_run,
+                    recording_id: &req.recording_id,
+                };
+                view::open(&view, &scenario, n).map_err(|e| ErrorReply::new(ErrorCode::Malformed, format!("{e:#}")))?
+            }
         };
         let batch = TrackEnvBatch::new(scenario.clone(), n, req.seed, autoreset);
         let reply_tail = MakeReply {
@@ -189,25 +263,19 @@ impl Server {
             autoreset: req.autoreset,
             viewer_status,
         };
-        let handle = self.registry.insert(Handle {
-            owner: req.client_id,
-            batch,
-            out: BatchOutput::default(),
-            last_used: Instant::now(),
-            viewers,
-        });
+        let handle =
+            self.registry.insert(req.client_id, Handle { batch, out: BatchOutput::default(), viewers }, capacity);
         Ok(encode(&MakeReply { handle, ..reply_tail }))
     }
 
-    fn with_handle(&self, id: u64, f: impl FnOnce(&mut Handle) -> Reply) -> Reply {
-        let h = self.registry.get(id).ok_or_else(|| {
+    fn with_handle(&self, id: HandleId, f: impl FnOnce(&mut Handle) -> Reply) -> Reply {
+        let entry = self.registry.get(id).ok_or_else(|| {
             ErrorReply::new(
                 ErrorCode::UnknownHandle,
-                format!("no environment handle {id}: never made, closed, or freed"),
+                format!("no environment handle {id:032x}: never made, closed, freed, or made on another server"),
             )
         })?;
-        let mut h = lock(&h);
-        h.last_used = Instant::now();
+        let mut h = lock(&entry.handle);
         f(&mut h)
     }
 
@@ -269,4 +337,152 @@ fn batch_reply(batch: &TrackEnvBatch, out: &BatchOutput) -> Vec<u8> {
         final_mask,
         reset_mask: &out.reset_mask,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Barrier;
+    use std::time::Duration;
+
+    use quadzen_protocol::{HelloReply, decode};
+
+    use super::*;
+
+    fn make_request(num_envs: u32, viewer: &str) -> Vec<u8> {
+        encode(&MakeRequest {
+            version: PROTOCOL_VERSION,
+            client_id: "client-a".into(),
+            scenario: "hover".into(),
+            inline: 0,
+            overrides_json: String::new(),
+            num_envs,
+            seed: 0,
+            autoreset: 0,
+            viewer: viewer.into(),
+            view_envs: vec![],
+            view_run: String::new(),
+            recording_id: String::new(),
+        })
+    }
+
+    fn server(limits: Limits) -> Server {
+        Server::new(limits, ViewerPolicy::default())
+    }
+
+    fn handle_of(reply: &[u8]) -> HandleId {
+        decode::<MakeReply>(reply).expect("make reply").handle
+    }
+
+    #[test]
+    fn handles_are_random_128_bit_ids() {
+        let s = server(Limits::default());
+        let a = handle_of(&s.handle(Operation::Make, &make_request(1, "")).expect("made"));
+        let b = handle_of(&s.handle(Operation::Make, &make_request(1, "")).expect("made"));
+        assert_ne!(a, b);
+        // Counting ids (1, 2, 3...) would leave the high 64 bits zero.
+        assert!(a >> 64 != 0 || b >> 64 != 0, "{a:x} {b:x}");
+        let step = encode(&StepRequest { version: PROTOCOL_VERSION, handle: a ^ 1, actions: vec![0.0; 4] });
+        assert_eq!(s.handle(Operation::Step, &step).expect_err("a neighbouring id is no handle").code, 3);
+    }
+
+    #[test]
+    fn the_env_limit_holds_under_concurrent_makes() {
+        let s = Arc::new(server(Limits { max_envs_per_handle: 10, max_envs_total: 40, ..Limits::default() }));
+        let start = Arc::new(Barrier::new(16));
+        let threads: Vec<_> = (0..16)
+            .map(|_| {
+                let (s, start) = (s.clone(), start.clone());
+                std::thread::spawn(move || {
+                    start.wait();
+                    s.handle(Operation::Make, &make_request(10, "")).is_ok()
+                })
+            })
+            .collect();
+        let made = threads.into_iter().map(|t| t.join().expect("no panic")).filter(|&ok| ok).count();
+        assert_eq!(made, 4, "exactly 40 / 10 makes fit");
+        assert_eq!(s.registry.envs_in_use(), 40);
+    }
+
+    #[test]
+    fn refused_and_closed_handles_give_their_envs_back() {
+        let s = server(Limits { max_envs_per_handle: 10, max_envs_total: 10, ..Limits::default() });
+        let bad = encode(&MakeRequest {
+            scenario: "no-such-scenario".into(),
+            ..decode::<MakeRequest>(&make_request(10, "")).expect("request")
+        });
+        assert_eq!(s.handle(Operation::Make, &bad).expect_err("refused").code, ErrorCode::BadScenario as u16);
+        assert_eq!(s.registry.envs_in_use(), 0);
+        let h = handle_of(&s.handle(Operation::Make, &make_request(10, "")).expect("made"));
+        assert_eq!(s.handle(Operation::Make, &make_request(1, "")).expect_err("full").code, ErrorCode::Limit as u16);
+        s.handle(Operation::Close, &encode(&CloseRequest { version: PROTOCOL_VERSION, handle: h })).expect("closed");
+        assert_eq!(s.registry.envs_in_use(), 0);
+        s.handle(Operation::Make, &make_request(10, "")).expect("room again");
+    }
+
+    #[test]
+    fn nothing_but_the_handles_own_requests_waits_on_a_stepping_handle() {
+        let s = Arc::new(server(Limits::default()));
+        let h = handle_of(&s.handle(Operation::Make, &make_request(1, "")).expect("made"));
+        let entry = s.registry.get(h).expect("entry");
+        // Hold the handle's lock, as a long step does, while the others run.
+        let guard = lock(&entry.handle);
+        let (tx, rx) = std::sync::mpsc::channel();
+        let worker = {
+            let s = s.clone();
+            std::thread::spawn(move || {
+                let hello = s.handle(Operation::Hello, &encode(&Hello { version: PROTOCOL_VERSION })).expect("hello");
+                let live = decode::<HelloReply>(&hello).expect("hello reply").live_envs;
+                let other = handle_of(&s.handle(Operation::Make, &make_request(2, "")).expect("made"));
+                s.handle(Operation::Close, &encode(&CloseRequest { version: PROTOCOL_VERSION, handle: other }))
+                    .expect("closed");
+                s.registry.remove_idle(Duration::from_secs(600));
+                s.registry.remove_client("someone-else");
+                s.handle(Operation::Close, &encode(&CloseRequest { version: PROTOCOL_VERSION, handle: h }))
+                    .expect("closing the stepping handle does not wait for its step");
+                tx.send(live).expect("send");
+            })
+        };
+        let live = rx.recv_timeout(Duration::from_secs(10)).expect("no request waited on the held handle");
+        assert_eq!(live, 1);
+        drop(guard);
+        worker.join().expect("no panic");
+    }
+
+    #[test]
+    fn viewers_from_the_network_stay_inside_the_policy() {
+        let s = server(Limits::default());
+        for (viewer, code) in [
+            ("spawn", ErrorCode::Forbidden),
+            ("save=a.rrd", ErrorCode::Forbidden),
+            ("save=/etc/passwd", ErrorCode::Forbidden),
+            ("connect=rerun+http://192.0.2.1:9876/proxy", ErrorCode::Forbidden),
+            ("nonsense", ErrorCode::Malformed),
+        ] {
+            let err = s.handle(Operation::Make, &make_request(1, viewer)).expect_err(viewer);
+            assert_eq!(err.code, code as u16, "{viewer}: {}", err.message);
+        }
+        assert_eq!(s.registry.envs_in_use(), 0, "refused makes hold nothing");
+    }
+
+    #[test]
+    fn oversized_fields_and_echoed_input_are_capped() {
+        let s = server(Limits::default());
+        let base = decode::<MakeRequest>(&make_request(1, "")).expect("request");
+        let huge = encode(&MakeRequest { overrides_json: "x".repeat(MAX_OVERRIDES_BYTES + 1), ..base.clone() });
+        assert_eq!(s.handle(Operation::Make, &huge).expect_err("too large").code, ErrorCode::TooLarge as u16);
+        // A bad value just under the cap: the error names it but does not echo all of it.
+        let bad = format!(r#"{{"plant": {{"latency": "{}"}}}}"#, "y".repeat(MAX_OVERRIDES_BYTES - 100));
+        let err = s.handle(Operation::Make, &encode(&MakeRequest { overrides_json: bad, ..base })).expect_err("bad");
+        assert_eq!(err.code, ErrorCode::BadScenario as u16);
+        assert!(err.message.len() <= quadzen_protocol::MAX_ERROR_MESSAGE_BYTES, "{}", err.message.len());
+    }
+
+    #[test]
+    fn a_step_over_the_cost_cap_is_refused_at_make() {
+        let s = server(Limits { max_step_cost: 100, ..Limits::default() });
+        let err = s.handle(Operation::Make, &make_request(64, "")).expect_err("too costly");
+        assert_eq!(err.code, ErrorCode::Limit as u16);
+        assert!(err.message.contains("physics steps per step request"), "{}", err.message);
+        assert_eq!(s.registry.envs_in_use(), 0);
+    }
 }

@@ -4,17 +4,23 @@ mod handlers;
 mod overrides;
 mod registry;
 mod view;
+mod viewer_policy;
 mod zenoh_args;
 
-pub use handlers::{Limits, Server};
+pub use handlers::{DEFAULT_MAX_STEP_COST, Limits, Server};
+pub use viewer_policy::{DEFAULT_ALLOWED_HOSTS, ViewerPolicy};
 pub use zenoh_args::ZenohArgs;
 
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
-use quadzen_protocol::{ErrorCode, ErrorReply, Operation, clients_key, encode, operation_key};
+use quadzen_protocol::{
+    ErrorCode, ErrorReply, Operation, clients_key, encode, operation_key, server_token_key, valid_server_id,
+};
+use tokio::sync::Semaphore;
 use tracing::{debug, info, warn};
 use zenoh::sample::SampleKind;
 
@@ -23,7 +29,7 @@ use zenoh::sample::SampleKind;
 pub struct ServeArgs {
     #[command(flatten)]
     pub zenoh: ZenohArgs,
-    /// Server id: keys live under quadzen/v1/<id>/.
+    /// Server id: keys live under quadzen/v1/<id>/ (1 to 64 of A-Z, a-z, 0-9, `_`, `.`, `-`).
     #[arg(long, default_value = "local")]
     pub id: String,
     /// Most envs in one handle.
@@ -32,22 +38,77 @@ pub struct ServeArgs {
     /// Most envs over all handles.
     #[arg(long, default_value_t = 16384)]
     pub max_envs: usize,
+    /// Most physics steps one step request may cost (envs x physics sub-steps per control step).
+    #[arg(long, default_value_t = DEFAULT_MAX_STEP_COST)]
+    pub max_step_cost: u64,
+    /// Most requests handled at once; more get a `busy` error at once.
+    #[arg(long, default_value_t = 32, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    pub max_in_flight: u32,
+    /// Threads that step large batches in parallel (default: one per core).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads: Option<u32>,
     /// Free handles no request has touched for this long, s (a fallback for clients whose
     /// liveliness token never arrived); 0 disables.
     #[arg(long, default_value_t = 600)]
     pub lease_secs: u64,
+    /// Where clients may save recordings (`save=NAME.rrd`, a plain name inside this folder).
+    /// Without it, saving from the network is off.
+    #[arg(long, value_name = "DIR")]
+    pub recordings_dir: Option<PathBuf>,
+    /// A host that `connect=URL` viewer requests may stream to (repeatable; replaces the
+    /// default of 127.0.0.1, localhost and ::1).
+    #[arg(long = "viewer-allow", value_name = "HOST")]
+    pub viewer_allow: Vec<String>,
 }
 
 pub fn run(args: &ServeArgs) -> Result<()> {
-    let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting the async runtime")?;
+    if !valid_server_id(&args.id) {
+        bail!("--id {:?}: expected 1 to 64 of A-Z, a-z, 0-9, `_`, `.`, `-` (and not `servers`)", args.id);
+    }
+    if let Some(dir) = &args.recordings_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating --recordings-dir {}", dir.display()))?;
+    }
+    if let Some(n) = args.threads {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n as usize)
+            .build_global()
+            .context("starting the stepping thread pool")?;
+    }
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        // Each request in flight runs on a blocking thread; the semaphore keeps them within this.
+        .max_blocking_threads(args.max_in_flight as usize)
+        .build()
+        .context("starting the async runtime")?;
     rt.block_on(serve(args))
 }
 
 async fn serve(args: &ServeArgs) -> Result<()> {
     let config = args.zenoh.config()?;
+    let effective = zenoh_args::effective(&config);
     let session = zenoh::open(config).await.map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
-    let server =
-        Arc::new(Server::new(Limits { max_envs_per_handle: args.max_envs_per_handle, max_envs_total: args.max_envs }));
+    refuse_duplicate(&session, &args.id).await?;
+    let token_key = server_token_key(&args.id);
+    let _token = session
+        .liveliness()
+        .declare_token(&token_key)
+        .await
+        .map_err(|e| anyhow!("declaring the server token {token_key}: {e}"))?;
+    let limits = Limits {
+        max_envs_per_handle: args.max_envs_per_handle,
+        max_envs_total: args.max_envs,
+        max_step_cost: args.max_step_cost,
+    };
+    let viewers = ViewerPolicy {
+        recordings_dir: args.recordings_dir.clone(),
+        allowed_hosts: if args.viewer_allow.is_empty() {
+            DEFAULT_ALLOWED_HOSTS.map(String::from).into()
+        } else {
+            args.viewer_allow.clone()
+        },
+    };
+    let server = Arc::new(Server::new(limits, viewers));
+    let in_flight = Arc::new(Semaphore::new(args.max_in_flight as usize));
 
     let mut tasks = Vec::new();
     for op in Operation::ALL {
@@ -55,29 +116,42 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         let queryable =
             session.declare_queryable(&key).await.map_err(|e| anyhow!("declaring the queryable {key}: {e}"))?;
         let server = server.clone();
+        let in_flight = in_flight.clone();
+        let max_in_flight = args.max_in_flight;
         tasks.push(tokio::spawn(async move {
             while let Ok(query) = queryable.recv_async().await {
+                let Ok(permit) = in_flight.clone().try_acquire_owned() else {
+                    // Refused at once, costing no thread: the client retries or backs off.
+                    let err = ErrorReply::new(
+                        ErrorCode::Busy,
+                        format!("the server has {max_in_flight} requests in flight, its limit; retry shortly"),
+                    );
+                    let _ = query.reply_err(encode(&err)).await;
+                    continue;
+                };
                 let server = server.clone();
                 tokio::spawn(async move {
                     let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
-                    // Stepping is CPU work (parallel inside for large batches): tell the
-                    // runtime this worker is busy so other clients' queries move on.
-                    let result = tokio::task::block_in_place(|| {
+                    // Stepping is CPU work: it runs on a blocking thread, so the queryables and
+                    // the other clients' requests move on meanwhile.
+                    let result = tokio::task::spawn_blocking(move || {
                         std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| server.handle(op, &payload)))
-                    });
+                    })
+                    .await;
                     let sent = match result {
-                        Ok(Ok(bytes)) => query.reply(query.key_expr().clone(), bytes).await,
-                        Ok(Err(err)) => {
+                        Ok(Ok(Ok(bytes))) => query.reply(query.key_expr().clone(), bytes).await,
+                        Ok(Ok(Err(err))) => {
                             debug!(op = op.name(), code = err.code, "{}", err.message);
                             query.reply_err(encode(&err)).await
                         }
-                        Err(_) => {
+                        Ok(Err(_)) | Err(_) => {
                             let err =
                                 ErrorReply::new(ErrorCode::Internal, format!("internal error handling {}", op.name()));
                             warn!("{}", err.message);
                             query.reply_err(encode(&err)).await
                         }
                     };
+                    drop(permit);
                     if let Err(e) = sent {
                         debug!("reply to {} not sent: {e}", op.name());
                     }
@@ -123,8 +197,21 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         }));
     }
 
-    let listen = args.zenoh.listen_endpoints();
-    info!(id = %args.id, "quadzen serve listening on {} (protocol v{})", if listen.is_empty() { "the configured endpoints".to_string() } else { listen.join(", ") }, quadzen_protocol::PROTOCOL_VERSION);
+    let on_off = |b: bool| if b { "on" } else { "off" };
+    info!(
+        id = %args.id,
+        "quadzen serve listening on {} (protocol v{}); multicast scouting {}, gossip scouting {}",
+        if effective.listen.is_empty() { "no endpoint".to_string() } else { effective.listen.join(", ") },
+        quadzen_protocol::PROTOCOL_VERSION,
+        on_off(effective.multicast_scouting),
+        on_off(effective.gossip_scouting),
+    );
+    let wide: Vec<&String> = effective.listen.iter().filter(|e| !is_loopback_endpoint(e)).collect();
+    if !wide.is_empty() {
+        warn!(
+            "listening beyond loopback on {wide:?}: anyone who reaches it can use this server unless the Zenoh configuration authenticates (docs/security.md)"
+        );
+    }
     shutdown_signal().await;
     info!(handles = server.registry.len(), "shutting down");
     for t in tasks {
@@ -132,6 +219,34 @@ async fn serve(args: &ServeArgs) -> Result<()> {
     }
     session.close().await.map_err(|e| anyhow!("closing the Zenoh session: {e}"))?;
     Ok(())
+}
+
+/// Stops the start when a server of the same id is already reachable: two would both answer
+/// every query, and clients would talk to whichever replied first.
+async fn refuse_duplicate(session: &zenoh::Session, id: &str) -> Result<()> {
+    let key = server_token_key(id);
+    let replies = session
+        .liveliness()
+        .get(&key)
+        .timeout(Duration::from_millis(1500))
+        .await
+        .map_err(|e| anyhow!("looking for another server of id {id}: {e}"))?;
+    while let Ok(reply) = replies.recv_async().await {
+        if reply.result().is_ok() {
+            bail!(
+                "another quadzen server with --id {id} is already reachable on this Zenoh network; \
+                 give this one another --id, or stop the other"
+            );
+        }
+    }
+    Ok(())
+}
+
+fn is_loopback_endpoint(endpoint: &str) -> bool {
+    let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
+    let addr = addr.split('#').next().unwrap_or(addr);
+    let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h).trim_matches(['[', ']']);
+    host == "localhost" || host == "::1" || host.starts_with("127.")
 }
 
 /// Ctrl-C or SIGTERM.

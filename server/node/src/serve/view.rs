@@ -17,9 +17,11 @@ const MAX_VIEW_RUN: usize = 64;
 /// Longest `recording_id`, in bytes.
 const MAX_RECORDING_ID: usize = 256;
 
-/// What a `make` request asks to view, as it came.
+/// What a `make` request asks to view, its sink already allowed by the server's policy.
 pub struct ViewRequest<'a> {
-    /// The sink: `spawn`, `connect[=URL]` or `save=PATH.rrd`.
+    /// Where the recording goes.
+    pub sink: &'a Sink,
+    /// The sink as the request spelled it, for messages.
     pub spec: &'a str,
     /// The envs to view (env 0 when empty).
     pub envs: &'a [u32],
@@ -70,19 +72,18 @@ fn color_slot(view_run: &str, k: usize) -> usize {
     if view_run.is_empty() { k } else { viz::name_slot(view_run) + k }
 }
 
-/// Opens the viewer `req.spec` for envs `req.envs` (env 0 when empty), with names already
+/// Opens the viewer `req.sink` for envs `req.envs` (env 0 when empty), with names already
 /// passed by [`check_names`]. `Ok((vec![], message))` when no viewer could be reached: the
 /// envs run without viewing and the client is told why.
 pub fn open(req: &ViewRequest<'_>, scenario: &Scenario, num_envs: usize) -> Result<(Vec<EnvViewer>, String)> {
     let spec = req.spec;
-    let sink: Sink = spec.parse().map_err(|e: String| anyhow::anyhow!("viewer {e}"))?;
     let indices: Vec<usize> =
         if req.envs.is_empty() { vec![0] } else { req.envs.iter().map(|&i| i as usize).collect() };
     if let Some(bad) = indices.iter().find(|&&i| i >= num_envs) {
         anyhow::bail!("view_envs: env {bad} does not exist in a handle of {num_envs} envs");
     }
     let recording_id = (!req.recording_id.is_empty()).then_some(req.recording_id);
-    let Some(rec) = viz::open(&sink, "quadzen serve", recording_id)? else {
+    let Some(rec) = viz::open(req.sink, "quadzen serve", recording_id)? else {
         return Ok((Vec::new(), format!("no rerun viewer reachable for `{spec}`; the envs run without viewing")));
     };
     let scene = scenario.name.clone();
