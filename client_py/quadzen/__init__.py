@@ -9,18 +9,27 @@ envs = gymnasium.make_vec("quadzen/Track-v0", num_envs=64, vectorization_mode="v
 
 from __future__ import annotations
 
+import os
+
 from gymnasium.envs.registration import register, registry
 
-from quadzen._transport import DEFAULT_ENDPOINT, Connection, find_server_binary
+from quadzen import security
+from quadzen._transport import DEFAULT_ENDPOINT, Connection, ZenohConfig, find_server_binary
 from quadzen.errors import (
+    AccessDenied,
+    AuthenticationFailed,
     BadAction,
     BadReset,
     BadScenario,
+    ForeignReply,
+    InvalidArgument,
+    InvalidArgumentType,
     LimitExceeded,
     MalformedRequest,
     NeedsReset,
     PayloadTooLarge,
     QuadzenError,
+    ServerBusy,
     ServerError,
     ServerUnavailable,
     UnknownHandle,
@@ -29,33 +38,56 @@ from quadzen.errors import (
 
 __all__ = [
     "DEFAULT_ENDPOINT",
+    "AccessDenied",
+    "AuthenticationFailed",
     "BadAction",
     "BadReset",
     "BadScenario",
     "Connection",
+    "ForeignReply",
+    "InvalidArgument",
+    "InvalidArgumentType",
     "LimitExceeded",
     "MalformedRequest",
     "NeedsReset",
     "PayloadTooLarge",
     "QuadzenError",
+    "ServerBusy",
     "ServerError",
     "ServerUnavailable",
     "UnknownHandle",
     "VersionMismatch",
     "connect",
     "find_server_binary",
+    "security",
 ]
 
 __version__ = "0.1.0"
 
 
 def connect(
-    endpoint: str = DEFAULT_ENDPOINT, *, server_id: str = "local", timeout: float = 10.0, spawn: bool = False
+    endpoint: str = DEFAULT_ENDPOINT,
+    *,
+    server_id: str = "local",
+    timeout: float = 10.0,
+    spawn: bool = False,
+    zenoh_config: ZenohConfig | None = None,
+    recordings_dir: str | os.PathLike[str] | None = None,
 ) -> Connection:
-    """A connection to the quadzen server at ``endpoint`` (``tcp/host:port``), to pass as
-    ``connection=`` to ``gymnasium.make``/``make_vec``. ``spawn=True`` starts a local server when
-    none answers on a loopback endpoint. Close it with ``.close()``."""
-    return Connection(endpoint, server_id=server_id, timeout=timeout, spawn=spawn)
+    """A connection to the quadzen server at ``endpoint`` (``tcp/host:port``, ``tls/host:port``),
+    to pass as ``connection=`` to ``gymnasium.make``/``make_vec``. ``spawn=True`` starts a local
+    server when none answers on a loopback endpoint. ``zenoh_config`` (a json5 file or a dict;
+    see ``quadzen.security``) adds TLS, user/password and any other Zenoh setting.
+    ``recordings_dir`` is where that server saves recordings, if it runs on this machine.
+    Close it with ``.close()``."""
+    return Connection(
+        endpoint,
+        server_id=server_id,
+        timeout=timeout,
+        spawn=spawn,
+        zenoh_config=zenoh_config,
+        recordings_dir=recordings_dir,
+    )
 
 
 if "quadzen/Track-v0" not in registry:

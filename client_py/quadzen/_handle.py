@@ -5,6 +5,7 @@ Both ``TrackEnv`` and ``TrackVectorEnv`` are thin layers over this class."""
 from __future__ import annotations
 
 import json
+import shutil
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -13,8 +14,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from quadzen import _wire
+from quadzen import _checks, _wire
 from quadzen._transport import DEFAULT_ENDPOINT, DEFAULT_SERVER_ID, Connection, acquire_shared, release_shared
+from quadzen._viewer import server_side_save
+from quadzen.errors import InvalidArgument, InvalidArgumentType
 
 AUTORESET_CODES = {"next_step": 0, "same_step": 1, "disabled": 2}
 
@@ -32,13 +35,18 @@ def scenario_source(scenario: str | Path) -> tuple[str, bool]:
 
 
 def merged_overrides(overrides: Mapping[str, Any] | None, action_mode: str | None) -> str:
-    over: dict[str, Any] = {k: dict(v) if isinstance(v, Mapping) else v for k, v in (overrides or {}).items()}
-    if action_mode is not None:
+    """The overrides JSON of a make request, with ``action_mode`` folded into ``[env]``."""
+    over = _checks.overrides(overrides)
+    mode = _checks.optional_str(action_mode, "action_mode")
+    if mode is not None:
         env = over.setdefault("env", {})
         if not isinstance(env, dict):
-            raise TypeError("overrides['env'] must be a mapping")
-        env["action_mode"] = action_mode
-    return json.dumps(over) if over else ""
+            raise InvalidArgumentType(
+                f"overrides['env'] must be a mapping to take action_mode, got {type(env).__name__} {env!r}"
+            )
+        env["action_mode"] = mode
+    # allow_nan=False: the checks above refuse NaN already, and JSON must never carry one.
+    return json.dumps(over, allow_nan=False) if over else ""
 
 
 class EnvHandle:
@@ -55,34 +63,46 @@ class EnvHandle:
         autoreset: str,
         connection: Connection | None,
         endpoint: str | None,
-        server_id: str,
+        server_id: str | None,
         timeout: float,
         viewer: str = "",
         view_envs: Sequence[int] = (),
         view_run: str | None = None,
         recording_id: str | None = None,
     ) -> None:
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be >= 1, got {num_envs}")
+        # Every argument is checked before a connection is acquired: a bad one must neither
+        # start an embedded server nor reach the wire encoder.
+        num_envs = _checks.num_envs(num_envs)
+        timeout = _checks.timeout(timeout)
         if autoreset not in AUTORESET_CODES:
-            raise ValueError(f"autoreset must be one of {sorted(AUTORESET_CODES)}, got {autoreset!r}")
+            raise InvalidArgument(f"autoreset must be one of {sorted(AUTORESET_CODES)}, got {autoreset!r}")
+        make_seed = 0 if seed is None else _checks.seed(seed)
+        overrides_json = merged_overrides(overrides, action_mode)
+        # The server bounds the viewed envs only when viewing; the wire's u32 always.
+        view = _checks.env_indices(view_envs, num_envs if viewer else _checks.U32_MAX + 1, "render_envs")
+        text, inline = scenario_source(scenario)
+        viewer, self._save_target = server_side_save(viewer)
+        if connection is not None:
+            _checks.server_id(server_id, connection.server_id)
+            self.connection = connection
+        else:
+            sid = _checks.server_id(server_id, None) or DEFAULT_SERVER_ID
+            self.connection = acquire_shared(
+                endpoint or DEFAULT_ENDPOINT, sid, timeout, spawn=endpoint is None
+            )
         self._shared = connection is None
-        self.connection = connection or acquire_shared(
-            endpoint or DEFAULT_ENDPOINT, server_id or DEFAULT_SERVER_ID, timeout, spawn=endpoint is None
-        )
         self._closed = False
         try:
-            text, inline = scenario_source(scenario)
             payload = _wire.encode_make(
                 client_id=self.connection.client_id,
                 scenario=text,
                 inline=inline,
-                overrides_json=merged_overrides(overrides, action_mode),
+                overrides_json=overrides_json,
                 num_envs=num_envs,
-                seed=0 if seed is None else int(seed),
+                seed=make_seed,
                 autoreset=AUTORESET_CODES[autoreset],
                 viewer=viewer,
-                view_envs=[int(i) for i in view_envs],
+                view_envs=view,
                 view_run=view_run or "",
                 recording_id=recording_id or "",
             )
@@ -92,6 +112,14 @@ class EnvHandle:
             raise
         if self.spec.viewer_status:
             warnings.warn(self.spec.viewer_status, stacklevel=3)
+        if self._save_target is not None and self.connection.recordings_dir is None:
+            warnings.warn(
+                f"the server saves this recording as {viewer.removeprefix('save=')} in its --recordings-dir, "
+                f"not at {self._save_target}: pass recordings_dir= to quadzen.connect if the server runs "
+                "on this machine",
+                stacklevel=3,
+            )
+        self._viewer = viewer
         self.num_envs = num_envs
         self.obs_len = self.spec.observation.shape[0]
         self._actions = np.zeros((num_envs, 4), dtype=np.float32)
@@ -99,7 +127,8 @@ class EnvHandle:
     def reset(
         self, seeds: Sequence[int] | None = None, mask: npt.ArrayLike | None = None
     ) -> _wire.BatchReply:
-        payload = _wire.encode_reset(self.spec.handle, None if seeds is None else list(seeds), mask)
+        checked = None if seeds is None else _checks.seeds(seeds, "seeds")
+        payload = _wire.encode_reset(self.spec.handle, checked, mask)
         return _wire.decode_batch_reply(self.connection.request("reset", payload))
 
     def step(self, actions: npt.ArrayLike) -> _wire.BatchReply:
@@ -110,22 +139,24 @@ class EnvHandle:
             return _wire.decode_batch_reply(
                 self.connection.request("step", _wire.encode_step(self.spec.handle, a))
             )
-        if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)) and not (
-            self.num_envs == 1 and a.shape == (4,)
-        ):
-            raise ValueError(
+        if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)):
+            raise InvalidArgument(
                 f"action shape {a.shape} does not fit {self.num_envs} envs x 4 "
                 f"(expected {(self.num_envs, 4)})"
             )
         if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
-            raise TypeError(f"actions must be real numbers, got dtype {a.dtype}")
-        if a.dtype == np.float32 and a.flags.c_contiguous:
-            flat = a
+            raise InvalidArgumentType(f"action must hold real numbers, got dtype {a.dtype}")
+        target = self._actions.reshape(a.shape)
+        if a.dtype.kind == "f" and a.dtype.itemsize > 4:
+            # Only a wider float can overflow float32; the cast's warning is replaced by an
+            # error naming the element, since the server would see an inf nobody sent.
+            with np.errstate(over="ignore"):
+                np.copyto(target, a, casting="unsafe")
+            _checks.float32_actions(a, self._actions)
         else:
-            np.copyto(self._actions.reshape(a.shape), a, casting="unsafe")
-            flat = self._actions
+            np.copyto(target, a, casting="unsafe")
         return _wire.decode_batch_reply(
-            self.connection.request("step", _wire.encode_step(self.spec.handle, flat))
+            self.connection.request("step", _wire.encode_step(self.spec.handle, self._actions))
         )
 
     def close(self) -> None:
@@ -138,8 +169,21 @@ class EnvHandle:
         except Exception:
             # The server may already be gone; nothing is left to free then.
             pass
+        else:
+            self._collect_recording()
         finally:
             self._release()
+
+    def _collect_recording(self) -> None:
+        """Moves a recording the server saved on this machine to the path it was asked for.
+        The server flushed and closed the file before it answered ``close``."""
+        folder = self.connection.recordings_dir
+        if self._save_target is None or folder is None:
+            return
+        saved = folder / self._viewer.removeprefix("save=")
+        if saved.is_file():
+            self._save_target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.move(saved, self._save_target)
 
     def _release(self) -> None:
         if self._shared:

@@ -3,7 +3,9 @@ logging; the client only asks for it and says where to send it."""
 
 from __future__ import annotations
 
+import re
 import socket
+import uuid
 from pathlib import Path
 
 VIEWER_URL = "rerun+http://127.0.0.1:9876/proxy"
@@ -44,3 +46,14 @@ def viewer_sink(render_mode: str | None, rerun: str | None) -> str:
         ensure_local_viewer()
         return f"connect={VIEWER_URL}"
     raise ValueError(f"rerun={rerun!r}: expected 'spawn', 'connect', 'connect:URL' or 'save:PATH.rrd'")
+
+
+def server_side_save(viewer: str) -> tuple[str, Path | None]:
+    """A ``save=PATH`` sink as the server accepts it: a plain, unique file name in its
+    recordings directory, plus PATH, where the client moves the file once the env closes (when
+    the server runs on this machine). Other sinks pass through."""
+    if not viewer.startswith("save="):
+        return viewer, None
+    target = Path(viewer.removeprefix("save="))
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", target.stem)[:64].lstrip(".") or "flight"
+    return f"save={uuid.uuid4().hex[:16]}-{stem}.rrd", target

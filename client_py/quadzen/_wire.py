@@ -14,7 +14,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
+#: The largest request a server decodes (``MAX_REQUEST_BYTES`` in ``server/protocol``).
+MAX_REQUEST_BYTES = 1 << 20
 
 F32 = npt.NDArray[np.float32]
 U8 = npt.NDArray[np.uint8]
@@ -60,6 +62,9 @@ class _Reader:
 
     def u64(self) -> int:
         return int(_U64.unpack_from(self.buf, self._take(8))[0])
+
+    def u128(self) -> int:
+        return int.from_bytes(self.buf[self._take(16) : self.pos], "little")
 
     def f64(self) -> float:
         return float(struct.unpack_from("<d", self.buf, self._take(8))[0])
@@ -133,12 +138,18 @@ def encode_make(
     )
 
 
+def _head(handle: int) -> bytes:
+    """The version and the 128-bit handle every request on a handle starts with."""
+    return _U32.pack(PROTOCOL_VERSION) + handle.to_bytes(16, "little")
+
+
 def encode_reset(handle: int, seeds: list[int] | None, mask: npt.ArrayLike | None) -> bytes:
     s = np.asarray(seeds if seeds is not None else [], dtype="<u8")
     m = np.asarray(mask if mask is not None else [], dtype=bool).astype("u1", copy=False)
     return b"".join(
         [
-            struct.pack("<IQQ", PROTOCOL_VERSION, handle, s.size),
+            _head(handle),
+            _U64.pack(s.size),
             s.tobytes(),
             struct.pack("<Q", m.size),
             m.tobytes(),
@@ -148,11 +159,11 @@ def encode_reset(handle: int, seeds: list[int] | None, mask: npt.ArrayLike | Non
 
 def encode_step(handle: int, actions: F32) -> bytes:
     """``actions`` must already be a C-contiguous little-endian float32 array."""
-    return struct.pack("<IQQ", PROTOCOL_VERSION, handle, actions.size) + actions.tobytes()
+    return _head(handle) + _U64.pack(actions.size) + actions.tobytes()
 
 
 def encode_close(handle: int) -> bytes:
-    return struct.pack("<IQ", PROTOCOL_VERSION, handle)
+    return _head(handle)
 
 
 # ---- replies ----------------------------------------------------------------------------
@@ -239,7 +250,7 @@ def _space(r: _Reader) -> SpaceSpec:
 def decode_make_reply(buf: bytes) -> MakeReply:
     r = _Reader(buf)
     out = MakeReply(
-        handle=r.u64(),
+        handle=r.u128(),
         num_envs=r.u32(),
         observation=_space(r),
         action=_space(r),

@@ -11,9 +11,9 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from quadzen import _wire
+from quadzen import _checks, _wire
 from quadzen._handle import EnvHandle
-from quadzen._transport import DEFAULT_SERVER_ID, Connection
+from quadzen._transport import Connection
 from quadzen._viewer import viewer_sink
 
 ObsType = npt.NDArray[np.float32]
@@ -90,7 +90,7 @@ class TrackEnv(gym.Env[ObsType, ActType]):
 
     ```python
     gymnasium.make("quadzen/Track-v0", scenario="circle", overrides=None, action_mode=None,
-                   seed=None, endpoint=None, connection=None, server_id="local", timeout=10.0,
+                   seed=None, endpoint=None, connection=None, server_id=None, timeout=10.0,
                    render_mode=None, rerun=None, view_run=None, recording_id=None)
     ```
 
@@ -102,6 +102,8 @@ class TrackEnv(gym.Env[ObsType, ActType]):
       ``tcp/127.0.0.1:7447`` and starts one (``$QUADZEN_SERVER``, ``quadzen`` on PATH, or this
       repository's build) if none answers; it stops when the last env using it closes.
     - ``connection``: a ``quadzen.connect(...)`` connection to share.
+    - ``server_id``: the server's ``--id``; ``None`` means the connection's, or ``"local"``
+      without one. Given with ``connection``, it must match the connection's.
     - ``timeout``: seconds before a silent server raises ``ServerUnavailable``.
     - ``render_mode="human"``: the server streams the flight to a rerun viewer on this machine,
       started if none is running (rerun-sdk 0.36.3 ships it). ``rerun="save:flight.rrd"``
@@ -128,7 +130,7 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         seed: int | None = None,
         endpoint: str | None = None,
         connection: Connection | None = None,
-        server_id: str = DEFAULT_SERVER_ID,
+        server_id: str | None = None,
         timeout: float = 10.0,
         render_mode: str | None = None,
         rerun: str | None = None,
@@ -173,6 +175,9 @@ class TrackEnv(gym.Env[ObsType, ActType]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
+        if seed is not None:
+            # Before Gymnasium's own check, which refuses numpy integers and names no range.
+            seed = _checks.seed(seed, "seed")
         super().reset(seed=seed)
         if seed is None and not hasattr(self, "_seeded"):
             # Gymnasium leaves the first unseeded reset to the env: draw from its own RNG so

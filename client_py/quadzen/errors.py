@@ -11,6 +11,29 @@ class ServerUnavailable(QuadzenError):
     """No server answered at the endpoint within the timeout (not running, unreachable, or dead)."""
 
 
+class AuthenticationFailed(ServerUnavailable):
+    """The endpoint answers, but refused this client's session: wrong user/password, or a TLS
+    certificate it does not accept."""
+
+
+class AccessDenied(ServerUnavailable):
+    """The session is open and the server is alive, but its requests go unanswered: an
+    access-control rule on the server (or a router) denies this client's queries."""
+
+
+class ForeignReply(QuadzenError):
+    """A reply came from a Zenoh participant other than the server met at ``hello``: a
+    restarted server (reconnect) or someone answering in its place."""
+
+
+class InvalidArgument(QuadzenError, ValueError):
+    """A client-side argument is out of its range; the message names it."""
+
+
+class InvalidArgumentType(QuadzenError, TypeError):
+    """A client-side argument has the wrong type; the message names it."""
+
+
 class ServerError(QuadzenError):
     """The server refused a request; ``code`` is the protocol's stable error code."""
 
@@ -64,6 +87,12 @@ class BadReset(ServerError, ValueError):
     code, name = 10, "bad_reset"
 
 
+class ServerBusy(ServerError):
+    """The server has as many requests in flight as it allows; retry shortly."""
+
+    code, name = 11, "busy"
+
+
 _BY_CODE: dict[int, type[ServerError]] = {
     cls.code: cls
     for cls in (
@@ -77,6 +106,7 @@ _BY_CODE: dict[int, type[ServerError]] = {
         LimitExceeded,
         InternalServerError,
         BadReset,
+        ServerBusy,
     )
 }
 

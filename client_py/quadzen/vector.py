@@ -11,9 +11,9 @@ import numpy.typing as npt
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from quadzen import _wire
+from quadzen import _checks, _wire
 from quadzen._handle import EnvHandle
-from quadzen._transport import DEFAULT_SERVER_ID, Connection
+from quadzen._transport import Connection
 from quadzen._viewer import viewer_sink
 from quadzen.env import box_from_spec
 
@@ -62,7 +62,7 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         endpoint: str | None = None,
         connection: Connection | None = None,
-        server_id: str = DEFAULT_SERVER_ID,
+        server_id: str | None = None,
         timeout: float = 10.0,
         render_mode: str | None = None,
         rerun: str | None = None,
@@ -123,17 +123,11 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         return info
 
     def reset(
-        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+        self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        base, seeds = _checks.vector_seeds(seed, self.num_envs, "seed")
         # Gymnasium seeds the vector env's own RNG from an int only.
-        super().reset(seed=seed if isinstance(seed, int) else None)
-        seeds: list[int] | None
-        if seed is None:
-            seeds = None
-        elif isinstance(seed, int):
-            seeds = [seed + i for i in range(self.num_envs)]
-        else:
-            seeds = [int(s) for s in seed]
+        super().reset(seed=base)
         mask = None if options is None else options.get("reset_mask")
         r = self._handle.reset(seeds, mask)
         return r.obs.reshape(self.num_envs, -1), self._info(r)

@@ -100,14 +100,18 @@ def test_batch_reply_arrays_are_views_not_copies() -> None:
 
 
 @given(
-    handle=st.integers(0, 2**64 - 1),
+    handle=st.integers(0, 2**128 - 1),
     actions=st.lists(st.floats(width=32, allow_nan=False), max_size=64),
 )
-def test_step_requests_put_actions_at_byte_20(handle: int, actions: list[float]) -> None:
+def test_step_requests_put_a_128_bit_handle_then_actions_at_byte_28(
+    handle: int, actions: list[float]
+) -> None:
     a = np.array(actions, dtype=np.float32)
     raw = _wire.encode_step(handle, a)
-    assert struct.unpack_from("<IQQ", raw) == (_wire.PROTOCOL_VERSION, handle, len(actions))
-    np.testing.assert_array_equal(np.frombuffer(raw, "<f4", offset=20), a)
+    assert struct.unpack_from("<I", raw) == (_wire.PROTOCOL_VERSION,)
+    assert int.from_bytes(raw[4:20], "little") == handle
+    assert struct.unpack_from("<Q", raw, 20) == (len(actions),)
+    np.testing.assert_array_equal(np.frombuffer(raw, "<f4", offset=28), a)
 
 
 @given(st.binary(max_size=200))
