@@ -5,11 +5,13 @@ from __future__ import annotations
 import os
 import socket
 import subprocess
+import tempfile
 import time
 import uuid
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -29,33 +31,69 @@ class Server:
     endpoint: str
     server_id: str
     process: subprocess.Popen[bytes]
+    recordings_dir: Path
+    log: Path
+    _tmp: Any = field(default=None, repr=False)
 
-    def connect(self, timeout: float = 10.0) -> quadzen.Connection:
-        return quadzen.connect(self.endpoint, server_id=self.server_id, timeout=timeout)
+    def connect(self, timeout: float = 10.0, **kwargs: Any) -> quadzen.Connection:
+        return quadzen.connect(
+            self.endpoint,
+            server_id=self.server_id,
+            timeout=timeout,
+            recordings_dir=self.recordings_dir,
+            **kwargs,
+        )
 
     def kill(self) -> None:
         if self.process.poll() is None:
             self.process.kill()
             self.process.wait(timeout=10)
 
+    def threads(self) -> int:
+        return len(os.listdir(f"/proc/{self.process.pid}/task"))
 
-def start_server(*extra: str) -> Server:
+    def rss_kib(self) -> int:
+        for line in Path(f"/proc/{self.process.pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+        raise AssertionError("no VmRSS")
+
+    def log_text(self) -> str:
+        return self.log.read_text(errors="replace")
+
+
+def start_server(*extra: str, endpoint: str | None = None, server_id: str | None = None) -> Server:
+    """A real server on a free loopback port, saving recordings into a temporary folder and
+    logging into a file there."""
     assert BINARY and Path(BINARY).is_file(), (
         f"no quadzen binary (QUADZEN_SERVER={BINARY!r}); run `make build`"
     )
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    server_id = f"test-{uuid.uuid4().hex[:8]}"
-    proc = subprocess.Popen(
-        [BINARY, "serve", "--listen", endpoint, "--id", server_id, *extra],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    endpoint = endpoint or f"tcp/127.0.0.1:{free_port()}"
+    server_id = server_id or f"test-{uuid.uuid4().hex[:8]}"
+    tmp = tempfile.TemporaryDirectory(prefix="quadzen-test-server-")
+    recordings, log = Path(tmp.name) / "recordings", Path(tmp.name) / "serve.log"
+    with log.open("wb") as out:
+        proc = subprocess.Popen(
+            [
+                BINARY,
+                "serve",
+                "--listen",
+                endpoint,
+                "--id",
+                server_id,
+                "--recordings-dir",
+                str(recordings),
+                *extra,
+            ],
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=out,
+        )
     deadline = time.monotonic() + 20
     while True:
         try:
             quadzen.connect(endpoint, server_id=server_id, timeout=2).close()
-            return Server(endpoint, server_id, proc)
+            return Server(endpoint, server_id, proc, recordings, log, tmp)
         except quadzen.ServerUnavailable:
             if proc.poll() is not None or time.monotonic() > deadline:
                 proc.kill()

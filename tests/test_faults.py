@@ -64,7 +64,7 @@ def test_nan_or_inf_in_an_action_names_env_and_element(
 
 
 def test_unknown_handle(conn: quadzen.Connection, good_env: TrackEnv) -> None:
-    with pytest.raises(quadzen.UnknownHandle, match="no environment handle 987654"):
+    with pytest.raises(quadzen.UnknownHandle, match=f"no environment handle {987654:032x}"):
         conn.request("step", _wire.encode_step(987654, np.zeros(4, np.float32)))
     still_serves(conn, good_env)
 
@@ -78,22 +78,23 @@ def test_malformed_payload(conn: quadzen.Connection, good_env: TrackEnv) -> None
 
 
 def test_a_forged_length_is_refused_without_allocating(conn: quadzen.Connection, good_env: TrackEnv) -> None:
-    forged = struct.pack("<IQQ", _wire.PROTOCOL_VERSION, 1, 1 << 60)
+    forged = struct.pack("<I", _wire.PROTOCOL_VERSION) + bytes(16) + struct.pack("<Q", 1 << 60)
     with pytest.raises(quadzen.MalformedRequest, match="a length field claims more than was sent"):
         conn.request("step", forged)
     still_serves(conn, good_env)
 
 
-def test_an_oversized_payload_is_refused(conn: quadzen.Connection, good_env: TrackEnv) -> None:
-    huge = struct.pack("<IQQ", _wire.PROTOCOL_VERSION, 1, 17 << 20) + bytes(4 * (17 << 20))
-    with pytest.raises(quadzen.ServerError, match="exceeds the limit") as err:
+def test_an_oversized_payload_is_refused_by_the_client_before_sending(
+    conn: quadzen.Connection, good_env: TrackEnv
+) -> None:
+    huge = _wire.encode_step(1, np.zeros(300_000, np.float32))
+    with pytest.raises(quadzen.InvalidArgument, match="exceeds the protocol's limit"):
         conn.request("step", huge)
-    assert err.value.code == 6
     still_serves(conn, good_env)
 
 
 def test_protocol_version_mismatch_names_both_versions(conn: quadzen.Connection, good_env: TrackEnv) -> None:
-    payload = struct.pack("<IQQ", 99, 1, 0)
+    payload = struct.pack("<I", 99) + bytes(16) + struct.pack("<Q", 0)
     with pytest.raises(quadzen.VersionMismatch, match=rf"version 99.*version {_wire.PROTOCOL_VERSION}\b"):
         conn.request("step", payload)
     still_serves(conn, good_env)
@@ -179,7 +180,7 @@ def test_killing_the_server_mid_episode_raises_within_the_timeout(own_server: Se
     env.step(np.zeros(4, np.float32))
     own_server.kill()
     start = time.monotonic()
-    with pytest.raises(quadzen.ServerUnavailable, match="no reply"):
+    with pytest.raises(quadzen.ServerUnavailable, match=r"no reply .* within 2 s"):
         for _ in range(3):
             env.step(np.zeros(4, np.float32))
     assert time.monotonic() - start < 2.0 + 1.0
