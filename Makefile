@@ -17,7 +17,7 @@ VPY := $(VENV)/bin/python
 # The client and the end-to-end tests use this build of the server.
 export QUADZEN_SERVER ?= $(BIN)
 
-.PHONY: all build demo test lint rust-test py-env py-lint py-test bench fmt clean-cache
+.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench fmt clean-cache
 
 all: build
 
@@ -67,8 +67,13 @@ py-lint: py-env
 	cd client_py && $(VENV)/bin/ruff format --check . ../tests
 	cd client_py && $(VENV)/bin/mypy quadzen examples
 
-py-test: build py-env
+py-test: build py-env test-tools
 	$(VPY) -m pytest -q -p no:cacheprovider client_py/tests tests
+
+# The end-to-end tests make TLS certificates (openssl) and read listening sockets (ss).
+test-tools:
+	@command -v openssl >/dev/null && command -v ss >/dev/null || \
+		(apt-get update -qq && apt-get install -y -qq openssl iproute2)
 
 bench:
 	$(CARGO) bench --locked -p quadzen-sim --bench control_step

@@ -246,8 +246,8 @@ class Pki:
 
 @pytest.fixture(scope="module")
 def pki(tmp_path_factory: pytest.TempPathFactory) -> Pki:
-    if openssl_version() is None:
-        pytest.skip("the openssl command-line tool is needed to make test certificates")
+    # The TLS tests must run wherever the suite does: a missing tool fails them loudly.
+    assert openssl_version() is not None, "the openssl command-line tool is needed to make test certificates"
     d = tmp_path_factory.mktemp("pki")
     ca, other = Authority.create(d, "quadzen-ca"), Authority.create(d, "other-ca")
     return Pki(
