@@ -11,7 +11,7 @@ import pytest
 from conftest import start_server
 from fuzzing import run_fuzz
 
-# About 25 s on the 2-core machine of docs/fuzzing.md (15 s of fuzzing, 10 s for the server's
+# 25-27 s on the 2-core machine of docs/fuzzing.md (15-18 s of fuzzing, 10 s for the server's
 # idle blocking threads to end).
 MESSAGES = 20_000
 SEED = 10
