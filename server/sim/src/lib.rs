@@ -15,6 +15,8 @@ pub mod flight;
 pub mod frames;
 pub mod metrics;
 pub mod plant;
+/// Software frames of a flight for gymnasium's `rgb_array` render mode.
+pub mod render;
 pub mod run;
 pub mod scenario;
 pub mod trajectory;

@@ -101,6 +101,11 @@ impl TrackEnv {
         self.obs_len
     }
 
+    /// The scenario this env was made from (before its episode's randomisation).
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
     /// The flight (for viewers and tests).
     pub fn flight(&self) -> &Flight {
         &self.flight
