@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 #: The largest request a server decodes (``MAX_REQUEST_BYTES`` in ``server/protocol``).
 MAX_REQUEST_BYTES = 1 << 20
 
@@ -166,6 +166,10 @@ def encode_close(handle: int) -> bytes:
     return _head(handle)
 
 
+def encode_render(handle: int, env: int, width: int, height: int, camera: int) -> bytes:
+    return _head(handle) + struct.pack("<IIIB", env, width, height, camera)
+
+
 # ---- replies ----------------------------------------------------------------------------
 
 
@@ -173,6 +177,7 @@ def encode_close(handle: int) -> bytes:
 class HelloReply:
     protocol_version: int
     server_version: str
+    build_id: str
     capabilities: list[str]
     scenarios: list[str]
     live_handles: int
@@ -226,6 +231,15 @@ class BatchReply:
 
 
 @dataclass(frozen=True)
+class RenderReply:
+    """``rgb`` is a read-only height x width x 3 uint8 view into the reply bytes."""
+
+    width: int
+    height: int
+    rgb: U8
+
+
+@dataclass(frozen=True)
 class CloseReply:
     closed: bool
 
@@ -238,7 +252,7 @@ class ErrorReply:
 
 def decode_hello_reply(buf: bytes) -> HelloReply:
     r = _Reader(buf)
-    out = HelloReply(r.u32(), r.string(), r.strings(), r.strings(), r.u64(), r.u64())
+    out = HelloReply(r.u32(), r.string(), r.string(), r.strings(), r.strings(), r.u64(), r.u64())
     r.done("hello reply")
     return out
 
@@ -294,6 +308,15 @@ def decode_batch_reply(buf: bytes) -> BatchReply:
     ):
         raise WireError(f"batch reply arrays do not match {n} envs x {d} observations")
     return out
+
+
+def decode_render_reply(buf: bytes) -> RenderReply:
+    r = _Reader(buf)
+    width, height, rgb = r.u32(), r.u32(), r.u8s()
+    r.done("render reply")
+    if rgb.size != width * height * 3:
+        raise WireError(f"render reply of {rgb.size} bytes is not {width} x {height} x 3")
+    return RenderReply(width, height, rgb.reshape(height, width, 3))
 
 
 def decode_close_reply(buf: bytes) -> CloseReply:

@@ -50,6 +50,7 @@ def same(decoded: Any, expected: Any, path: str = "") -> None:
         ("batch_reply", _wire.decode_batch_reply),
         ("close_reply", _wire.decode_close_reply),
         ("error_reply", _wire.decode_error_reply),
+        ("render_reply", _wire.decode_render_reply),
     ],
 )
 def test_replies_decode_to_the_rust_values(name: str, decode: Any) -> None:
@@ -57,6 +58,11 @@ def test_replies_decode_to_the_rust_values(name: str, decode: Any) -> None:
     decoded = decode(raw)
     if name == "close_reply":
         expected = {"closed": bool(expected["closed"])}
+    if name == "render_reply":
+        # Row-major RGB: pixel (row 1, column 2) is bytes 15..18.
+        np.testing.assert_array_equal(decoded.rgb[1, 2], expected["rgb"][15:18])
+        expected = {**expected, "rgb": expected["rgb"]}
+        decoded = _wire.RenderReply(decoded.width, decoded.height, decoded.rgb.reshape(-1))
     same(decoded, expected)
 
 
@@ -90,6 +96,9 @@ def test_requests_encode_to_the_rust_bytes() -> None:
 
     raw, e = load("close_request")
     assert _wire.encode_close(e["handle"]) == raw
+
+    raw, e = load("render_request")
+    assert _wire.encode_render(e["handle"], e["env"], e["width"], e["height"], e["camera"]) == raw
 
 
 def test_batch_reply_arrays_are_views_not_copies() -> None:

@@ -6,9 +6,13 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use quadzen_sim::DragCoefficients;
 use quadzen_sim::scenario::ControllerVariant;
 
+/// `quadzen --version`: the package version and the build id (see `build.rs`), which clients
+/// compare with a running server's.
+pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (build ", env!("QUADZEN_BUILD_ID"), ")");
+
 /// A quadrotor with rotor drag and the paper's flatness controller (Faessler et al., RA-L 2018).
 #[derive(Debug, Parser)]
-#[command(name = "quadzen", version, about)]
+#[command(name = "quadzen", version = VERSION, about)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,

@@ -13,12 +13,14 @@ pub enum Operation {
     Step,
     /// Free a handle.
     Close,
+    /// Draw one env's frame.
+    Render,
 }
 
 impl Operation {
     /// All operations.
-    pub const ALL: [Operation; 5] =
-        [Operation::Hello, Operation::Make, Operation::Reset, Operation::Step, Operation::Close];
+    pub const ALL: [Operation; 6] =
+        [Operation::Hello, Operation::Make, Operation::Reset, Operation::Step, Operation::Close, Operation::Render];
 
     /// The last key segment.
     pub fn name(self) -> &'static str {
@@ -28,6 +30,7 @@ impl Operation {
             Operation::Reset => "reset",
             Operation::Step => "step",
             Operation::Close => "close",
+            Operation::Render => "render",
         }
     }
 

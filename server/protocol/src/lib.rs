@@ -15,11 +15,11 @@ pub use codec::{DecodeError, MAX_REQUEST_BYTES, decode, decode_request, encode};
 pub use error::{ErrorCode, ErrorReply, MAX_ERROR_MESSAGE_BYTES, truncate};
 pub use keys::{Operation, client_token_key, clients_key, operation_key, server_token_key, valid_server_id};
 pub use messages::{
-    BatchReply, BatchReplyRef, CloseReply, CloseRequest, Hello, HelloReply, MakeReply, MakeRequest, ResetRequest,
-    SpaceSpec, StepRequest,
+    BatchReply, BatchReplyRef, CloseReply, CloseRequest, Hello, HelloReply, MakeReply, MakeRequest, RenderReply,
+    RenderReplyRef, RenderRequest, ResetRequest, SpaceSpec, StepRequest,
 };
 
 /// The protocol version. Every request carries it first; the server refuses other versions.
 /// Version 2 added `BatchReply::command`; version 3 made handles 128 random bits and added the
-/// `busy` error.
-pub const PROTOCOL_VERSION: u32 = 3;
+/// `busy` error; version 4 added `HelloReply::build_id` and the `render` operation.
+pub const PROTOCOL_VERSION: u32 = 4;

@@ -17,6 +17,9 @@ pub struct HelloReply {
     pub protocol_version: u32,
     /// The server's software version.
     pub server_version: String,
+    /// Identifies the exact build: a hash of the sources it was built from. A client that
+    /// would start a server from a local binary refuses a running server of another build.
+    pub build_id: String,
     /// Features, e.g. `autoreset:next_step`.
     pub capabilities: Vec<String>,
     /// Built-in scenario names.
@@ -178,6 +181,53 @@ pub struct CloseRequest {
 pub struct CloseReply {
     /// 1 if the handle existed and was freed, 0 if it was already gone (closing is idempotent).
     pub closed: u8,
+}
+
+/// `render` request: one frame of one env, drawn on the server.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RenderRequest {
+    /// Protocol version of the client.
+    pub version: u32,
+    /// The handle.
+    pub handle: u128,
+    /// The env in the handle.
+    pub env: u32,
+    /// Frame width, pixels.
+    pub width: u32,
+    /// Frame height, pixels.
+    pub height: u32,
+    /// 0 chase camera, 1 fixed camera framing the whole reference.
+    pub camera: u8,
+}
+
+/// `render` reply: an RGB frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RenderReply {
+    /// Frame width, pixels.
+    pub width: u32,
+    /// Frame height, pixels.
+    pub height: u32,
+    /// Height x width x 3 bytes, row-major RGB.
+    pub rgb: Vec<u8>,
+}
+
+/// [`RenderReply`] over a borrowed frame, for encoding without copying it. Encodes to exactly
+/// the same bytes.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RenderReplyRef<'a> {
+    /// See [`RenderReply::width`].
+    pub width: u32,
+    /// See [`RenderReply::height`].
+    pub height: u32,
+    /// See [`RenderReply::rgb`].
+    #[serde(serialize_with = "as_bytes")]
+    pub rgb: &'a [u8],
+}
+
+/// A byte slice in one write rather than one call per byte (the same bytes in bincode: a u64
+/// length, then the bytes); a frame is most of a megabyte.
+fn as_bytes<S: serde::Serializer>(bytes: &&[u8], s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_bytes(bytes)
 }
 
 /// [`BatchReply`] over borrowed arrays, for encoding without copying them first. Encodes to

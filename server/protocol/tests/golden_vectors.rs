@@ -45,6 +45,7 @@ fn golden_vectors_of_every_message() {
         &HelloReply {
             protocol_version: PROTOCOL_VERSION,
             server_version: "0.1.0".into(),
+            build_id: "0123456789abcdef".into(),
             capabilities: vec!["autoreset:next_step".into(), "autoreset:same_step".into()],
             scenarios: vec!["circle".into(), "lemniscate".into()],
             live_handles: 2,
@@ -115,6 +116,15 @@ fn golden_vectors_of_every_message() {
             reset_mask: vec![0, 1],
         },
     );
+    write(
+        "render_request",
+        &RenderRequest { version: PROTOCOL_VERSION, handle: HANDLE, env: 2, width: 480, height: 360, camera: 1 },
+    );
+    // A 3 x 2 frame whose bytes all differ, so a row/column or channel slip cannot pass.
+    let frame = RenderReply { width: 3, height: 2, rgb: (0..18).map(|i| i * 13 + 1).collect() };
+    write("render_reply", &frame);
+    let by_ref = RenderReplyRef { width: frame.width, height: frame.height, rgb: &frame.rgb };
+    assert_eq!(encode(&by_ref), encode(&frame), "the borrowed frame encodes to the same bytes");
     write("close_request", &CloseRequest { version: PROTOCOL_VERSION, handle: HANDLE });
     write("close_reply", &CloseReply { closed: 1 });
     write(

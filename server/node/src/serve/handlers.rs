@@ -5,7 +5,8 @@ use std::sync::Arc;
 
 use quadzen_protocol::{
     BatchReplyRef, CloseReply, CloseRequest, DecodeError, ErrorCode, ErrorReply, Hello, HelloReply, MakeReply,
-    MakeRequest, Operation, PROTOCOL_VERSION, ResetRequest, SpaceSpec, StepRequest, decode_request, encode, truncate,
+    MakeRequest, Operation, PROTOCOL_VERSION, RenderReplyRef, RenderRequest, ResetRequest, SpaceSpec, StepRequest,
+    decode_request, encode, truncate,
 };
 use quadzen_sim::Scenario;
 use quadzen_sim::env::{
@@ -15,6 +16,7 @@ use quadzen_sim::env::{
 
 use super::overrides;
 use super::registry::{Handle, HandleId, Registry, lock};
+use super::render;
 use super::view;
 use super::viewer_policy::ViewerPolicy;
 use crate::scenarios::BUILTIN;
@@ -106,6 +108,7 @@ impl Server {
             Operation::Reset => self.reset(payload),
             Operation::Step => self.step(payload),
             Operation::Close => self.close(payload),
+            Operation::Render => self.render(payload),
         }
     }
 
@@ -114,6 +117,7 @@ impl Server {
         Ok(encode(&HelloReply {
             protocol_version: PROTOCOL_VERSION,
             server_version: env!("CARGO_PKG_VERSION").into(),
+            build_id: env!("QUADZEN_BUILD_ID").into(),
             capabilities: ["autoreset:next_step", "autoreset:same_step", "autoreset:disabled", "inline_scenarios"]
                 .map(String::from)
                 .into(),
@@ -263,8 +267,11 @@ impl Server {
             autoreset: req.autoreset,
             viewer_status,
         };
-        let handle =
-            self.registry.insert(req.client_id, Handle { batch, out: BatchOutput::default(), viewers }, capacity);
+        let handle = self.registry.insert(
+            req.client_id,
+            Handle { batch, out: BatchOutput::default(), viewers, frames: render::Frames::default() },
+            capacity,
+        );
         Ok(encode(&MakeReply { handle, ..reply_tail }))
     }
 
@@ -284,8 +291,9 @@ impl Server {
         self.with_handle(req.handle, |h| {
             let seeds = (!req.seeds.is_empty()).then_some(req.seeds.as_slice());
             let mask: Option<Vec<bool>> = (!req.mask.is_empty()).then(|| req.mask.iter().map(|m| *m != 0).collect());
-            let Handle { batch, out, viewers, .. } = h;
+            let Handle { batch, out, viewers, frames } = h;
             batch.reset(seeds, mask.as_deref(), out).map_err(env_err)?;
+            frames.after(batch, out);
             if !viewers.is_empty()
                 && let Err(e) = view::after_reset(viewers, out)
             {
@@ -298,14 +306,27 @@ impl Server {
     fn step(&self, payload: &[u8]) -> Reply {
         let req: StepRequest = decode_request(payload).map_err(decode_err)?;
         self.with_handle(req.handle, |h| {
-            let Handle { batch, out, viewers, .. } = h;
+            let Handle { batch, out, viewers, frames } = h;
             batch.step(&req.actions, out).map_err(env_err)?;
+            frames.after(batch, out);
             if !viewers.is_empty()
                 && let Err(e) = view::after_step(viewers, batch, out)
             {
                 stop_viewing(viewers, e);
             }
             Ok(batch_reply(batch, out))
+        })
+    }
+
+    fn render(&self, payload: &[u8]) -> Reply {
+        let req: RenderRequest = decode_request(payload).map_err(decode_err)?;
+        let camera = render::camera(req.camera).map_err(|e| ErrorReply::new(ErrorCode::Malformed, e))?;
+        self.with_handle(req.handle, |h| {
+            let Handle { batch, frames, .. } = h;
+            let rgb = frames
+                .draw(batch, req.env as usize, req.width, req.height, camera)
+                .map_err(|e| ErrorReply::new(ErrorCode::Malformed, e))?;
+            Ok(encode(&RenderReplyRef { width: req.width, height: req.height, rgb }))
         })
     }
 

@@ -2,7 +2,9 @@
 
 mod handlers;
 mod overrides;
+mod presence;
 mod registry;
+mod render;
 mod view;
 mod viewer_policy;
 mod zenoh_args;
@@ -13,7 +15,7 @@ pub use zenoh_args::ZenohArgs;
 
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow, bail};
 use clap::Args;
@@ -23,6 +25,8 @@ use quadzen_protocol::{
 use tokio::sync::Semaphore;
 use tracing::{debug, info, warn};
 use zenoh::sample::SampleKind;
+
+use presence::Presence;
 
 /// Options of `quadzen serve`.
 #[derive(Debug, Args)]
@@ -59,6 +63,10 @@ pub struct ServeArgs {
     /// default of 127.0.0.1, localhost and ::1).
     #[arg(long = "viewer-allow", value_name = "HOST")]
     pub viewer_allow: Vec<String>,
+    /// Stop once no client's liveliness token has been seen for this long, s (from the start
+    /// when none ever connects). The Python client starts its shared embedded server so.
+    #[arg(long, value_name = "SECS", value_parser = clap::value_parser!(u64).range(1..))]
+    pub exit_when_idle: Option<u64>,
 }
 
 pub fn run(args: &ServeArgs) -> Result<()> {
@@ -88,12 +96,6 @@ async fn serve(args: &ServeArgs) -> Result<()> {
     let effective = zenoh_args::effective(&config);
     let session = zenoh::open(config).await.map_err(|e| anyhow!("opening the Zenoh session: {e}"))?;
     refuse_duplicate(&session, &args.id).await?;
-    let token_key = server_token_key(&args.id);
-    let _token = session
-        .liveliness()
-        .declare_token(&token_key)
-        .await
-        .map_err(|e| anyhow!("declaring the server token {token_key}: {e}"))?;
     let limits = Limits {
         max_envs_per_handle: args.max_envs_per_handle,
         max_envs_total: args.max_envs,
@@ -160,24 +162,38 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         }));
     }
 
-    // A client's liveliness token disappears when it closes its session or dies; free its envs.
+    // Declared once the queryables are up: clients that see the token can be served.
+    let token_key = server_token_key(&args.id);
+    let _token = session
+        .liveliness()
+        .declare_token(&token_key)
+        .await
+        .map_err(|e| anyhow!("declaring the server token {token_key}: {e}"))?;
+
+    // A client's token appears when it connects and disappears when it closes its session or
+    // dies: free its envs then. `history` also reports the tokens already live at start.
     let clients = clients_key(&args.id);
     let liveliness = session
         .liveliness()
         .declare_subscriber(&clients)
+        .history(true)
         .await
         .map_err(|e| anyhow!("subscribing to client liveliness {clients}: {e}"))?;
+    let presence = Arc::new(Presence::new(Instant::now()));
     {
-        let server = server.clone();
+        let (server, presence) = (server.clone(), presence.clone());
         tasks.push(tokio::spawn(async move {
             while let Ok(sample) = liveliness.recv_async().await {
-                if sample.kind() == SampleKind::Delete {
-                    let key = sample.key_expr().as_str();
-                    let client = key.rsplit('/').next().unwrap_or(key);
-                    let freed = server.registry.remove_client(client);
-                    if freed > 0 {
-                        info!(client, freed, "client gone; freed its environment handles");
-                    }
+                let key = sample.key_expr().as_str();
+                let client = key.rsplit('/').next().unwrap_or(key);
+                if sample.kind() == SampleKind::Put {
+                    presence.arrived(client);
+                    continue;
+                }
+                presence.left(client, Instant::now());
+                let freed = server.registry.remove_client(client);
+                if freed > 0 {
+                    info!(client, freed, "client gone; freed its environment handles");
                 }
             }
         }));
@@ -212,13 +228,34 @@ async fn serve(args: &ServeArgs) -> Result<()> {
             "listening beyond loopback on {wide:?}: anyone who reaches it can use this server unless the Zenoh configuration authenticates (docs/security.md)"
         );
     }
-    shutdown_signal().await;
-    info!(handles = server.registry.len(), "shutting down");
+    match args.exit_when_idle {
+        Some(secs) => {
+            tokio::select! {
+                () = shutdown_signal() => {}
+                () = idle(&presence, Duration::from_secs(secs)) => {
+                    info!("no client for {secs} s; exiting (--exit-when-idle)");
+                }
+            }
+        }
+        None => shutdown_signal().await,
+    }
+    info!(handles = server.registry.len(), clients = presence.len(), "shutting down");
     for t in tasks {
         t.abort();
     }
     session.close().await.map_err(|e| anyhow!("closing the Zenoh session: {e}"))?;
     Ok(())
+}
+
+/// Returns once no client has been present for `grace`.
+async fn idle(presence: &Presence, grace: Duration) {
+    let mut tick = tokio::time::interval((grace / 4).clamp(Duration::from_millis(100), Duration::from_secs(1)));
+    loop {
+        tick.tick().await;
+        if presence.idle_for(Instant::now()).is_some_and(|idle| idle >= grace) {
+            return;
+        }
+    }
 }
 
 /// Stops the start when a server of the same id is already reachable: two would both answer

@@ -24,6 +24,8 @@ pub struct Handle {
     pub out: BatchOutput,
     /// Loggers of the viewed envs (empty when not viewing: then viewing costs nothing).
     pub viewers: Vec<super::view::EnvViewer>,
+    /// Trails of the rendered envs (empty until a `render`).
+    pub frames: super::render::Frames,
 }
 
 /// One handle with what the registry reads without taking the handle's lock.
