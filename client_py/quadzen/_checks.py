@@ -58,6 +58,14 @@ def num_envs(value: object, name: str = "num_envs") -> int:
     return n
 
 
+def int_in_range(value: object, name: str, low: int, high: int) -> int:
+    """An integer argument in ``[low, high]``, e.g. a frame side the server bounds."""
+    n = integer(value, name)
+    if not low <= n <= high:
+        raise InvalidArgument(f"{name} must be in [{low}, {high}], got {n}")
+    return n
+
+
 def seed(value: object, name: str = "seed") -> int:
     """A seed as the wire's u64: a negative one must not wrap around, and one past 2**64 - 1
     would fail in ``struct`` without saying which argument it was."""

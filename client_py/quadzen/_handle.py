@@ -5,8 +5,10 @@ Both ``TrackEnv`` and ``TrackVectorEnv`` are thin layers over this class."""
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import warnings
+import weakref
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -20,6 +22,9 @@ from quadzen._viewer import server_side_save
 from quadzen.errors import InvalidArgument, InvalidArgumentType
 
 AUTORESET_CODES = {"next_step": 0, "same_step": 1, "disabled": 2}
+CAMERA_CODES = {"chase": 0, "fixed": 1}
+#: Frame sides the server draws, pixels.
+FRAME_SIDES = (16, 1024)
 
 
 def scenario_source(scenario: str | Path) -> tuple[str, bool]:
@@ -47,6 +52,32 @@ def merged_overrides(overrides: Mapping[str, Any] | None, action_mode: str | Non
         env["action_mode"] = mode
     # allow_nan=False: the checks above refuse NaN already, and JSON must never carry one.
     return json.dumps(over, allow_nan=False) if over else ""
+
+
+def frame_options(width: object, height: object, camera: object) -> tuple[int, int, str]:
+    """Checked ``width``, ``height`` and ``camera`` of ``rgb_array`` frames."""
+    if camera not in CAMERA_CODES:
+        raise InvalidArgument(f"camera must be one of {sorted(CAMERA_CODES)}, got {camera!r}")
+    w = _checks.int_in_range(width, "width", *FRAME_SIDES)
+    h = _checks.int_in_range(height, "height", *FRAME_SIDES)
+    return w, h, str(camera)
+
+
+def _free(connection: Connection, handle: int, shared: bool, pid: int) -> bool:
+    """Closes a handle on the server (from ``close`` or, for an env dropped without one, its
+    finalizer); whether the server confirmed. Never from a forked child: the handle is its
+    parent's."""
+    if os.getpid() != pid:
+        return False
+    try:
+        connection.request("close", _wire.encode_close(handle))
+        closed = True
+    except Exception:
+        # The server may already be gone; nothing is left to free then.
+        closed = False
+    if shared:
+        release_shared(connection)
+    return closed
 
 
 class EnvHandle:
@@ -90,8 +121,7 @@ class EnvHandle:
             self.connection = acquire_shared(
                 endpoint or DEFAULT_ENDPOINT, sid, timeout, spawn=endpoint is None
             )
-        self._shared = connection is None
-        self._closed = False
+        shared = connection is None
         try:
             payload = _wire.encode_make(
                 client_id=self.connection.client_id,
@@ -108,8 +138,14 @@ class EnvHandle:
             )
             self.spec = _wire.decode_make_reply(self.connection.request("make", payload))
         except BaseException:
-            self._release()
+            if shared:
+                release_shared(self.connection)
             raise
+        # An env dropped without close() frees its server envs when it is collected, rather
+        # than at the server's lease.
+        self._finalizer = weakref.finalize(
+            self, _free, self.connection, self.spec.handle, shared, os.getpid()
+        )
         if self.spec.viewer_status:
             warnings.warn(self.spec.viewer_status, stacklevel=3)
         if self._save_target is not None and self.connection.recordings_dir is None:
@@ -159,20 +195,23 @@ class EnvHandle:
             self.connection.request("step", _wire.encode_step(self.spec.handle, self._actions))
         )
 
+    def render(self, env: int, width: int, height: int, camera: str) -> npt.NDArray[np.uint8]:
+        """A height x width x 3 RGB frame of env ``env`` now, drawn by the server; a writable
+        array of its own."""
+        w, h, camera = frame_options(width, height, camera)
+        payload = _wire.encode_render(self.spec.handle, env, w, h, CAMERA_CODES[camera])
+        frame = _wire.decode_render_reply(self.connection.request("render", payload)).rgb
+        # RecordVideo and friends keep frames in lists: each must own its pixels.
+        return frame.copy()
+
+    @property
+    def closed(self) -> bool:
+        return not self._finalizer.alive
+
     def close(self) -> None:
         """Frees the envs on the server; harmless to call again."""
-        if self._closed:
-            return
-        self._closed = True
-        try:
-            self.connection.request("close", _wire.encode_close(self.spec.handle))
-        except Exception:
-            # The server may already be gone; nothing is left to free then.
-            pass
-        else:
+        if self._finalizer.alive and self._finalizer():
             self._collect_recording()
-        finally:
-            self._release()
 
     def _collect_recording(self) -> None:
         """Moves a recording the server saved on this machine to the path it was asked for.
@@ -184,8 +223,3 @@ class EnvHandle:
         if saved.is_file():
             self._save_target.parent.mkdir(parents=True, exist_ok=True)
             shutil.move(saved, self._save_target)
-
-    def _release(self) -> None:
-        if self._shared:
-            self._shared = False
-            release_shared(self.connection)

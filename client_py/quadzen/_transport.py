@@ -1,5 +1,6 @@
 """The only module that knows Zenoh: sessions, queries with timeouts, the client's liveliness
-token, and the embedded server that is started when none answers."""
+token, and reaching the embedded server (``_embedded``) or, in a forked child, a relay
+(``_relay``)."""
 
 from __future__ import annotations
 
@@ -8,9 +9,7 @@ import contextlib
 import json
 import os
 import re
-import shutil
 import socket
-import subprocess
 import threading
 import time
 import uuid
@@ -22,51 +21,28 @@ from typing import Any
 
 import zenoh
 
-from quadzen import _checks, _wire
+from quadzen import _checks, _embedded, _relay, _wire
+from quadzen._embedded import cache_dir, find_server_binary
 from quadzen.errors import (
     AccessDenied,
     AuthenticationFailed,
     ForeignReply,
     InvalidArgument,
     QuadzenError,
+    ServerBuildMismatch,
     ServerUnavailable,
+    VersionMismatch,
     from_code,
 )
+
+__all__ = ["DEFAULT_ENDPOINT", "OPERATIONS", "Connection", "ZenohConfig", "cache_dir", "find_server_binary"]
 
 #: Where envs look for a server; ``$QUADZEN_ENDPOINT`` changes it.
 DEFAULT_ENDPOINT = os.environ.get("QUADZEN_ENDPOINT", "tcp/127.0.0.1:7447")
 DEFAULT_SERVER_ID = "local"
 _SERVER_ID = re.compile(r"[A-Za-z0-9_.-]{1,64}")
 _ZENOH_TIMEOUT = b"Timeout"
-OPERATIONS = ("hello", "make", "reset", "step", "close")
-
-
-def find_server_binary() -> str | None:
-    """``$QUADZEN_SERVER``, then ``quadzen`` on PATH, then this repository's build."""
-    env = os.environ.get("QUADZEN_SERVER")
-    if env:
-        return env
-    on_path = shutil.which("quadzen")
-    if on_path:
-        return on_path
-    repo = Path(__file__).resolve().parents[2]
-    targets = [
-        os.environ.get("CARGO_TARGET_DIR"),
-        str(Path.home() / ".cache/quadzen/target"),
-        str(repo / "target"),
-    ]
-    for t in targets:
-        if t:
-            candidate = Path(t) / "release" / "quadzen"
-            if candidate.is_file() and os.access(candidate, os.X_OK):
-                return str(candidate)
-    return None
-
-
-def cache_dir() -> Path:
-    """``$QUADZEN_CACHE``, or ``~/.cache/quadzen``: the embedded server's logs and recordings."""
-    env = os.environ.get("QUADZEN_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "quadzen"
+OPERATIONS = ("hello", "make", "reset", "step", "close", "render")
 
 
 ZenohConfig = str | os.PathLike[str] | Mapping[str, Any]
@@ -130,6 +106,15 @@ class Connection:
     ``ForeignReply`` (a restarted server, or someone answering in its place; see
     ``docs/security.md`` for the access-control rule that keeps others from answering at all).
 
+    With ``spawn`` and a loopback endpoint where nothing listens, it starts the embedded
+    server, which every process of the user then shares and which exits by itself once idle
+    (``docs/embedded.md``); a server there of another build than the local binary is refused
+    (``ServerBuildMismatch``). In a process forked after Zenoh started, the session lives in a
+    relay process (``_relay``), because Zenoh's runtime does not survive ``fork()``.
+
+    A connection cannot be pickled: each process connects itself. ``copy``/``deepcopy`` return
+    the connection itself, like a shared file handle.
+
     Args:
         endpoint: where the server listens, e.g. ``tcp/10.0.0.5:7447`` or ``tls/host:7447``.
         server_id: the server's ``--id``.
@@ -161,15 +146,22 @@ class Connection:
         self.endpoint = endpoint
         self.server_id = server_id
         self.timeout = _checks.timeout(timeout)
-        self.client_id = uuid.uuid4().hex
         self.recordings_dir = None if recordings_dir is None else Path(recordings_dir)
         self.server_log: Path | None = None
         self._zenoh_config = zenoh_config
-        self._process: subprocess.Popen[bytes] | None = None
+        self._pid = os.getpid()
         self._lock = threading.Lock()
         self._closed = False
         self._pinned: str | None = None
         self._warned_foreign = False
+        self._started: _embedded.Started | None = None
+        self._relay: _relay.Relay | None = None
+        self._finalizer: weakref.finalize[..., Connection]
+        if _relay.forked_after_zenoh():
+            self._connect_by_relay(spawn)
+            return
+        self.client_id = uuid.uuid4().hex
+        _relay.mark_zenoh_used()
         self._session = self._open(spawn)
         self._token = self._session.liveliness().declare_token(
             f"quadzen/v1/{server_id}/clients/{self.client_id}"
@@ -183,14 +175,43 @@ class Connection:
             )
             for op in OPERATIONS
         }
-        weakref.finalize(self, Connection._finalize, self._session, self._process)
-        self.hello = self._first_hello()
+        self._finalizer = weakref.finalize(self, Connection._finalize, self._session, self._pid)
+        self.hello_bytes = self._first_hello()
+        self.hello = _wire.decode_hello_reply(self.hello_bytes)
+        if spawn and _is_loopback(endpoint):
+            self._refuse_other_build()
+
+    def _connect_by_relay(self, spawn: bool) -> None:
+        options = {
+            "endpoint": self.endpoint,
+            "server_id": self.server_id,
+            "timeout": self.timeout,
+            "spawn": spawn,
+            "zenoh_config": None if self._zenoh_config is None else _jsonable(self._zenoh_config),
+            "recordings_dir": None if self.recordings_dir is None else str(self.recordings_dir),
+        }
+        relay = _relay.Relay(options, OPERATIONS)
+        self._relay = relay
+        self._finalizer = weakref.finalize(self, relay.close)
+        info = relay.info
+        self.client_id = str(info["client_id"])
+        self._pinned = info["server_zid"]
+        self.hello_bytes = bytes.fromhex(info["hello"])
+        self.hello = _wire.decode_hello_reply(self.hello_bytes)
+        if info["recordings_dir"] is not None:
+            self.recordings_dir = Path(info["recordings_dir"])
+        if info["server_log"] is not None:
+            self.server_log = Path(info["server_log"])
 
     # -- session and embedded server ------------------------------------------------------
 
+    def _zenoh_open(self) -> Any:
+        return zenoh.open(_client_config(self.endpoint, self._zenoh_config))
+
     def _open(self, spawn: bool) -> Any:
+        embedding = spawn and _is_loopback(self.endpoint)
         try:
-            return zenoh.open(_client_config(self.endpoint, self._zenoh_config))
+            session = self._zenoh_open()
         except InvalidArgument:
             raise
         except Exception as first:
@@ -200,65 +221,111 @@ class Connection:
                     f"session: check the user/password (transport/auth/usrpwd) and the TLS certificates "
                     f"in zenoh_config, and that a quadzen server listens there ({first})"
                 ) from None
-            if not (spawn and _is_loopback(self.endpoint)):
+            if not embedding:
                 raise ServerUnavailable(
                     f"no quadzen server reachable at {self.endpoint} ({first}); start one with "
                     f"`quadzen serve --listen {self.endpoint}`"
                 ) from None
+        else:
+            # Another process's embedded server may be listening but not yet serving: it
+            # declares its token once its queryables are up.
+            if embedding and not self._server_ready(session, max(self.timeout, 10.0)):
+                seen = sorted(_servers_seen(session, 0.5))
+                session.close()
+                raise ServerUnavailable(
+                    f"something listens on {self.endpoint}, but no quadzen server `{self.server_id}` "
+                    f"became ready there; servers seen: {', '.join(seen) or 'none'}"
+                )
+            return session
         binary = find_server_binary()
         if binary is None:
             raise ServerUnavailable(
                 f"no server at {self.endpoint}, and no `quadzen` binary to start one: set $QUADZEN_SERVER, "
                 "put `quadzen` on PATH, or build it with `make build`"
             )
-        cache = cache_dir()
-        logs = cache / "logs"
-        logs.mkdir(parents=True, exist_ok=True)
-        self.recordings_dir = cache / "recordings"
-        self.server_log = logs / f"serve-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log"
-        # A file, never a pipe: nobody reads the server's output after start-up, and a full
-        # pipe would block its logging, then every request.
-        with self.server_log.open("ab") as log:
-            self._process = subprocess.Popen(
-                [
-                    binary,
-                    "serve",
-                    "--listen",
-                    self.endpoint,
-                    "--id",
-                    self.server_id,
-                    "--recordings-dir",
-                    str(self.recordings_dir),
-                ],
-                stdin=subprocess.DEVNULL,
-                stdout=log,
-                stderr=log,
-            )
-        deadline = time.monotonic() + max(self.timeout, 5.0)
+        wait = max(self.timeout, 10.0)
+        try:
+            with _embedded.start_lock(self.endpoint, timeout=2 * wait):
+                return self._start_embedded(binary, wait)
+        except TimeoutError as e:
+            raise ServerUnavailable(f"could not start a server on {self.endpoint}: {e}") from None
+
+    def _start_embedded(self, binary: str, wait: float) -> Any:
+        """Under the start lock: whoever held it before may have started the server already."""
+        with contextlib.suppress(Exception):
+            session = self._zenoh_open()
+            if self._server_ready(session, wait):
+                return session
+            session.close()
+        process, started = _embedded.start(binary, self.endpoint, self.server_id)
+        self._started = started
+        self.server_log = Path(started.log)
+        self.recordings_dir = Path(started.recordings_dir)
+        deadline = time.monotonic() + wait
         while True:
             try:
-                return zenoh.open(_client_config(self.endpoint, self._zenoh_config))
+                session = self._zenoh_open()
             except Exception as e:
-                code = self._process.poll()
+                code = process.poll()
                 if code is not None:
                     raise ServerUnavailable(
-                        f"the embedded server {binary} exited with {code}: {self._log_tail()}"
-                        f" (log: {self.server_log})"
+                        f"the embedded server {binary} exited with {code}: {_embedded.log_tail(started.log)}"
+                        f" (log: {started.log})"
                     ) from None
                 if time.monotonic() > deadline:
-                    self._process.terminate()
+                    process.terminate()
                     raise ServerUnavailable(
-                        f"started {binary} but it did not listen on {self.endpoint}: {e} "
-                        f"(log: {self.server_log})"
+                        f"started {binary} but it did not listen on {self.endpoint} within {wait:g} s: {e} "
+                        f"(log: {started.log})"
                     ) from None
                 time.sleep(0.05)
+                continue
+            # Listening comes before the server's queryables: its token says they are up.
+            if self._server_ready(session, max(0.0, deadline - time.monotonic())):
+                return session
+            session.close()
+            code = process.poll()
+            raise ServerUnavailable(
+                f"started {binary} on {self.endpoint} but it did not become ready within {wait:g} s"
+                f"{'' if code is None else f' (it exited with {code})'}: {_embedded.log_tail(started.log)} "
+                f"(log: {started.log})"
+            )
 
-    def _log_tail(self, lines: int = 5) -> str:
-        if self.server_log is None:
-            return ""
-        with contextlib.suppress(OSError):
-            return " | ".join(self.server_log.read_text(errors="replace").strip().splitlines()[-lines:])
-        return ""
+    def _server_ready(self, session: Any, wait: float) -> bool:
+        """Whether the server's liveliness token appears on ``session`` within ``wait`` s."""
+        deadline = time.monotonic() + wait
+        while True:
+            if self.server_id in _servers_seen(session, timeout=0.5):
+                return True
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+
+    def _refuse_other_build(self) -> None:
+        """A server on the default endpoint must be of the build this client would start."""
+        binary = find_server_binary()
+        if binary is None:
+            return
+        ours = _embedded.build_id(binary)
+        theirs = self.hello.build_id
+        if ours is None or theirs == ours:
+            return
+        self.close()
+        raise ServerBuildMismatch(
+            f"the quadzen server at {self.endpoint} is build {theirs} (server {self.hello.server_version}), "
+            f"but this client's server binary {binary} is build {ours}: it is a stale server from before a "
+            f"rebuild, or another checkout's. {self._how_to_stop()} Or use it on purpose with "
+            f"quadzen.connect({self.endpoint!r}) (no build check)."
+        )
+
+    def _how_to_stop(self) -> str:
+        rec = _embedded.record(self.endpoint)
+        if rec is None:
+            return "Stop it, or wait for it to exit."
+        return (
+            f"It is process {rec.pid} (started from {rec.binary}; log {rec.log}); it exits by itself once "
+            f"no client has used it for its idle period, or stop it now with `kill {rec.pid}`."
+        )
 
     def __copy__(self) -> Connection:
         return self
@@ -269,10 +336,23 @@ class Connection:
         # server.
         return self
 
+    def __reduce__(self) -> Any:
+        raise TypeError(
+            "a quadzen Connection holds a live Zenoh session and cannot be pickled or sent to another "
+            "process; pass endpoint= (and server_id=, zenoh_config=) instead, so each process connects itself"
+        )
+
     @property
     def embedded(self) -> bool:
-        """Whether this connection started its own server."""
-        return self._process is not None
+        """Whether this connection started the (shared) embedded server."""
+        return self._started is not None or bool(self._relay and self._relay.info.get("started_server"))
+
+    @property
+    def server_pid(self) -> int | None:
+        """The pid of the embedded server on this endpoint, when a client on this machine
+        started it."""
+        rec = _embedded.record(self.endpoint)
+        return None if rec is None else rec.pid
 
     @property
     def server_zid(self) -> str | None:
@@ -280,31 +360,29 @@ class Connection:
         return self._pinned
 
     @staticmethod
-    def _finalize(session: Any, process: subprocess.Popen[bytes] | None) -> None:
+    def _finalize(session: Any, pid: int) -> None:
+        # A forked child must not touch its parent's session: Zenoh's runtime is not there.
+        if os.getpid() != pid:
+            return
         with contextlib.suppress(Exception):
             session.close()
-        if process is not None and process.poll() is None:
-            process.terminate()
-            try:
-                process.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                process.kill()
 
     def close(self) -> None:
-        """Closes the session (freeing this client's envs) and stops an embedded server."""
+        """Closes the session, which frees this client's envs. The embedded server goes on
+        serving the machine's other clients and exits once none is left."""
         with self._lock:
-            if self._closed:
+            if self._closed or os.getpid() != self._pid:
                 return
             self._closed = True
-        Connection._finalize(self._session, self._process)
+        self._finalizer()
 
     # -- requests -------------------------------------------------------------------------
 
-    def _first_hello(self) -> _wire.HelloReply:
+    def _first_hello(self) -> bytes:
         try:
-            return self.server_hello()
+            return self.request("hello", _wire.encode_hello())
         except ServerUnavailable as e:
-            seen = self._servers_seen()
+            seen = _servers_seen(self._session, timeout=1.0)
             self.close()
             if self.server_id in seen:
                 raise AccessDenied(
@@ -315,18 +393,16 @@ class Connection:
                 ) from None
             others = f"; servers seen there: {', '.join(sorted(seen))}" if seen else ""
             raise ServerUnavailable(f"{e}{others}") from None
+        except VersionMismatch as e:
+            self.close()
+            stop = f" {self._how_to_stop()}" if _is_loopback(self.endpoint) else ""
+            raise VersionMismatch(
+                f"the quadzen server at {self.endpoint} speaks another protocol version than this client "
+                f"(v{_wire.PROTOCOL_VERSION}): {e}.{stop}"
+            ) from None
         except BaseException:
             self.close()
             raise
-
-    def _servers_seen(self) -> set[str]:
-        """Ids of the servers whose liveliness tokens this session sees."""
-        seen: set[str] = set()
-        with contextlib.suppress(Exception):
-            for reply in self._session.liveliness().get("quadzen/v1/servers/*", timeout=1.0):
-                if reply.ok is not None:
-                    seen.add(str(reply.ok.key_expr).rsplit("/", 1)[-1])
-        return seen
 
     def server_hello(self) -> _wire.HelloReply:
         """The server's versions, capabilities, scenarios and live env counts."""
@@ -336,14 +412,22 @@ class Connection:
         """One query; returns the reply bytes of the pinned server, or raises its typed error."""
         if self._closed:
             raise QuadzenError("this connection is closed")
+        if os.getpid() != self._pid:
+            raise QuadzenError(
+                "this connection was opened by the parent of this forked process and cannot be used here; "
+                "make the env in this process instead (quadzen connects forked processes by themselves)"
+            )
         if len(payload) > _wire.MAX_REQUEST_BYTES:
             raise InvalidArgument(
                 f"{op} request of {len(payload)} bytes exceeds the protocol's limit of "
                 f"{_wire.MAX_REQUEST_BYTES} bytes (an inline scenario or overrides too large?)"
             )
+        if self._relay is not None:
+            return self._relay.request(op, payload)
         foreign: set[str] = set()
         result: bytes | None = None
         error: Exception | None = None
+        sent = time.monotonic()
         for reply in self._queriers[op].get(payload=payload):
             err = reply.err
             if err is not None and bytes(err.payload.to_bytes()) == _ZENOH_TIMEOUT:
@@ -389,10 +473,31 @@ class Connection:
                 f"({self._pinned}) met at hello: it restarted (open a new connection), or someone else "
                 "answers on its keys (docs/security.md)"
             )
+        waited = time.monotonic() - sent
+        if waited < 0.5 * self.timeout:
+            # Zenoh ended the query early: nothing was there to route it to.
+            raise ServerUnavailable(
+                f"{op}: the quadzen server `{self.server_id}` at {self.endpoint} is gone: the query found no "
+                f"server to route to after {waited:.2f} s (it stopped, or the connection to it was lost)"
+            )
         raise ServerUnavailable(
             f"{op}: no reply from the quadzen server `{self.server_id}` at {self.endpoint} within "
             f"{self.timeout:g} s (is it running, and reachable?)"
         )
+
+
+def _servers_seen(session: Any, timeout: float) -> set[str]:
+    """Ids of the servers whose liveliness tokens ``session`` sees."""
+    seen: set[str] = set()
+    with contextlib.suppress(Exception):
+        for reply in session.liveliness().get("quadzen/v1/servers/*", timeout=timeout):
+            if reply.ok is not None:
+                seen.add(str(reply.ok.key_expr).rsplit("/", 1)[-1])
+    return seen
+
+
+def _jsonable(config: ZenohConfig) -> Any:
+    return dict(config) if isinstance(config, Mapping) else os.fspath(config)
 
 
 def _is_loopback(endpoint: str) -> bool:
@@ -402,15 +507,20 @@ def _is_loopback(endpoint: str) -> bool:
 
 _shared: dict[tuple[str, str], tuple[Connection, int]] = {}
 _shared_lock = threading.Lock()
+#: Connections a forked child inherited: kept, never closed nor dropped there (dropping one
+#: would reach into a Zenoh runtime the child does not have).
+_inherited: list[Connection] = []
 
 
 def acquire_shared(endpoint: str, server_id: str, timeout: float, spawn: bool) -> Connection:
     """One connection per (endpoint, server id) in this process, shared by the envs made
-    without an explicit connection. Pair with ``release_shared``: the last release closes it,
-    which stops an embedded server."""
+    without an explicit connection. Pair with ``release_shared``; the last release closes it."""
     key = (endpoint, server_id)
     with _shared_lock:
         conn, users = _shared.get(key, (None, 0))
+        if conn is not None and conn._pid != os.getpid():
+            _inherited.append(conn)
+            conn, users = None, 0
         if conn is None or conn._closed:
             conn, users = Connection(endpoint, server_id=server_id, timeout=timeout, spawn=spawn), 0
         _shared[key] = (conn, users + 1)

@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, cast
+from typing import Any, NoReturn, cast
 
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
+from gymnasium.envs.registration import EnvSpec
 
 from quadzen import _checks, _wire
-from quadzen._handle import EnvHandle
+from quadzen._handle import EnvHandle, frame_options
 from quadzen._transport import Connection
 from quadzen._viewer import viewer_sink
 
@@ -20,8 +22,38 @@ ObsType = npt.NDArray[np.float32]
 ActType = npt.NDArray[np.float32]
 
 
+RENDER_MODES = ["human", "rgb_array"]
+
+
 def box_from_spec(spec: _wire.SpaceSpec) -> spaces.Box:
     return spaces.Box(low=np.array(spec.low), high=np.array(spec.high), dtype=np.float32)
+
+
+def render_mode_checked(render_mode: str | None) -> str | None:
+    if render_mode not in (None, *RENDER_MODES):
+        raise ValueError(
+            f"render_mode {render_mode!r}: quadzen supports None, 'human' (rerun) or 'rgb_array'"
+        )
+    return render_mode
+
+
+def with_episode_steps(spec: EnvSpec | None, steps: int) -> EnvSpec | None:
+    """``spec`` with ``max_episode_steps`` filled in: gymnasium's ``make`` sets a spec without
+    one (the registration cannot know it: it depends on the scenario), and libraries read it.
+    The env truncates itself at that step; a ``TimeLimit`` that ``make(env.spec)`` adds from
+    it truncates at the same step."""
+    if spec is None or spec.max_episode_steps is not None:
+        return spec
+    return dataclasses.replace(spec, max_episode_steps=steps)
+
+
+def refuse_copy(env: object) -> NoReturn:
+    name = type(env).__name__
+    raise TypeError(
+        f"a {name} cannot be copied or pickled: its state lives on the server, and a copy would step "
+        f"the same envs. Make another one instead, e.g. gymnasium.make(env.spec) (a fresh handle, "
+        f"reset it), or pass a function that makes it (env_fns) to the vector env or library"
+    )
 
 
 class TrackEnv(gym.Env[ObsType, ActType]):
@@ -91,7 +123,8 @@ class TrackEnv(gym.Env[ObsType, ActType]):
     ```python
     gymnasium.make("quadzen/Track-v0", scenario="circle", overrides=None, action_mode=None,
                    seed=None, endpoint=None, connection=None, server_id=None, timeout=10.0,
-                   render_mode=None, rerun=None, view_run=None, recording_id=None)
+                   render_mode=None, rerun=None, view_run=None, recording_id=None,
+                   width=480, height=480, camera="chase")
     ```
 
     - ``scenario``: a built-in name (``circle``, ``lemniscate``, ``circle_ramp``,
@@ -108,18 +141,27 @@ class TrackEnv(gym.Env[ObsType, ActType]):
     - ``render_mode="human"``: the server streams the flight to a rerun viewer on this machine,
       started if none is running (rerun-sdk 0.36.3 ships it). ``rerun="save:flight.rrd"``
       saves instead; ``"connect:URL"`` streams to another viewer. See ``docs/viewer.md``.
+    - ``render_mode="rgb_array"``: ``render()`` returns a ``height x width x 3`` uint8 frame
+      drawn by the server (vehicle, reference, trail, ground grid), ``camera`` ``"chase"``
+      (following the vehicle) or ``"fixed"`` (framing the whole reference); for
+      ``RecordVideo``. ``metadata["render_fps"]`` is the control rate.
     - ``view_run``: the flight's ``<run>`` in rerun's entity tree (``world/<scene>/<run>/...``),
       1 to 64 of ``[A-Za-z0-9_.-]``; ``env0`` by default. A policy comparison names each policy.
     - ``recording_id``: the rerun recording id to log under (a fresh one by default). Envs
       given the same id write parts of one recording: ``rerun rrd merge a.rrd b.rrd > m.rrd``
       joins their saved files, and a live viewer shows them as one.
 
+    Returned observations and ``info`` arrays are the env's own, writable numpy arrays (35
+    floats are cheaper to copy than to surprise); ``info`` values are numpy scalars and
+    arrays. The env cannot be copied or pickled (``TypeError``): make another one. An env
+    dropped without ``close()`` frees its server envs when it is garbage-collected.
+
     ## Version History
 
     - v0: initial version.
     """
 
-    metadata: dict[str, Any] = {"render_modes": ["human"]}  # noqa: RUF012
+    metadata: dict[str, Any] = {"render_modes": RENDER_MODES}  # noqa: RUF012
 
     def __init__(
         self,
@@ -136,9 +178,14 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         rerun: str | None = None,
         view_run: str | None = None,
         recording_id: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera: str = "chase",
     ) -> None:
+        render_mode = render_mode_checked(render_mode)
+        self._frame = frame_options(width, height, camera)
         self._handle = EnvHandle(
-            viewer=viewer_sink(render_mode, rerun),
+            viewer=viewer_sink("human" if render_mode == "human" else None, rerun),
             view_run=view_run,
             recording_id=recording_id,
             num_envs=1,
@@ -160,16 +207,32 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         self.control_dt: float = spec.control_dt
         self.max_episode_steps: int = spec.max_episode_steps
         self.scenario_name: str = spec.scenario_name
-        self.metadata = {"render_modes": ["human"], "render_fps": round(1.0 / spec.control_dt)}
+        self.metadata = {"render_modes": RENDER_MODES, "render_fps": round(1.0 / spec.control_dt)}
         self.render_mode = render_mode
+
+    @property  # type: ignore[override]
+    def spec(self) -> EnvSpec | None:
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        self._spec = with_episode_steps(value, self.max_episode_steps)
+
+    _spec: EnvSpec | None = None
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> NoReturn:
+        refuse_copy(self)
+
+    def __reduce__(self) -> NoReturn:
+        refuse_copy(self)
 
     def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
         return {
-            "t": float(r.t[0]),
-            "e_p": float(r.e_p[0]),
-            "crash": int(r.crash[0]),
-            "privileged": r.privileged,
-            "command": r.command,
+            "t": r.t[0],
+            "e_p": r.e_p[0],
+            "crash": r.crash[0],
+            "privileged": r.privileged.copy(),
+            "command": r.command.copy(),
         }
 
     def reset(
@@ -185,14 +248,19 @@ class TrackEnv(gym.Env[ObsType, ActType]):
             seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
         r = self._handle.reset(None if seed is None else [seed])
-        return r.obs, self._info(r)
+        return r.obs.copy(), self._info(r)
 
     def step(self, action: ActType) -> tuple[ObsType, float, bool, bool, dict[str, Any]]:
         r = self._handle.step(action)
-        return r.obs, float(r.reward[0]), bool(r.terminated[0]), bool(r.truncated[0]), self._info(r)
+        return r.obs.copy(), float(r.reward[0]), bool(r.terminated[0]), bool(r.truncated[0]), self._info(r)
 
-    def render(self) -> None:
-        """Nothing to do: with ``render_mode="human"`` the server streams every step to rerun."""
+    def render(self) -> npt.NDArray[np.uint8] | None:  # type: ignore[override]
+        """With ``render_mode="rgb_array"``, the frame of the vehicle now; otherwise nothing
+        (with ``"human"`` the server streams every step to rerun)."""
+        if self.render_mode != "rgb_array":
+            return None
+        width, height, camera = self._frame
+        return self._handle.render(0, width, height, camera)
 
     def close(self) -> None:
         self._handle.close()

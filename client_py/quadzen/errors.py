@@ -26,6 +26,12 @@ class ForeignReply(QuadzenError):
     restarted server (reconnect) or someone answering in its place."""
 
 
+class ServerBuildMismatch(QuadzenError):
+    """The server on the default local endpoint is of another build than the binary this
+    client would start (a stale server after a rebuild, or another checkout's): refused rather
+    than silently used. The message names its process and how to stop it."""
+
+
 class InvalidArgument(QuadzenError, ValueError):
     """A client-side argument is out of its range; the message names it."""
 

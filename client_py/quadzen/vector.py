@@ -4,18 +4,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 import numpy.typing as npt
+from gymnasium.envs.registration import EnvSpec
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from quadzen import _checks, _wire
-from quadzen._handle import EnvHandle
+from quadzen._handle import EnvHandle, frame_options
 from quadzen._transport import Connection
 from quadzen._viewer import viewer_sink
-from quadzen.env import box_from_spec
+from quadzen.env import RENDER_MODES, box_from_spec, refuse_copy, render_mode_checked, with_episode_steps
 
 _MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
@@ -30,7 +31,8 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
 
     ``gymnasium.make_vec("quadzen/Track-v0", num_envs=N, vectorization_mode="vector_entry_point")``.
 
-    Autoreset is ``NEXT_STEP`` by default (declared in ``metadata["autoreset_mode"]``):
+    Autoreset is ``NEXT_STEP`` by default (declared in ``metadata["autoreset_mode"]`` and the
+    ``autoreset_mode`` attribute, as gymnasium's own vector envs do):
     the step after an episode ends resets that env, ignoring its action and returning reward 0.
     ``autoreset_mode=AutoresetMode.SAME_STEP`` resets in the ending step and puts the last
     observation in ``info["final_obs"]`` (mask ``info["_final_obs"]``); ``DISABLED`` leaves
@@ -41,7 +43,9 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     the step: c_cmd, w_des x, y, z; zero for an env reset without a step), each with its
     ``_name`` mask as Gymnasium expects. In ``SAME_STEP`` the info of an env whose episode
     ended describes the new episode, except ``command``: the ending step's own.
-    Returned arrays are read-only views of the server's reply (no copies).
+    Returned arrays are read-only views of the server's reply: no copies on this path, which
+    carries N x 35 floats a step (``np.array(obs)`` when you need to write; SB3's and torchrl's
+    wrappers copy anyway).
 
     Viewing: ``render_mode="human"`` or ``rerun="save:PATH.rrd"`` as for the single env; the
     server logs the envs in ``render_envs`` (the first by default) as runs ``env<i>``.
@@ -49,6 +53,12 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     several (1 to 64 of ``[A-Za-z0-9_.-]``). ``recording_id`` logs under that rerun recording
     id rather than a fresh one, so that vector envs of several policies, each saved to its own
     file, make one recording after ``rerun rrd merge a.rrd b.rrd > m.rrd``.
+
+    ``render_mode="rgb_array"``: ``render()`` returns a tuple of frames, one per env in
+    ``render_envs`` (``width``, ``height``, ``camera`` as for the single env).
+
+    The vector env cannot be copied or pickled (``TypeError``); one dropped without
+    ``close()`` frees its server envs when it is garbage-collected.
     """
 
     def __init__(
@@ -69,8 +79,13 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         render_envs: Sequence[int] = (0,),
         view_run: str | None = None,
         recording_id: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera: str = "chase",
     ) -> None:
         mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        render_mode = render_mode_checked(render_mode)
+        self._frame = frame_options(width, height, camera)
         self._handle = EnvHandle(
             num_envs=num_envs,
             scenario=scenario,
@@ -82,7 +97,7 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             endpoint=endpoint,
             server_id=server_id,
             timeout=timeout,
-            viewer=viewer_sink(render_mode, rerun),
+            viewer=viewer_sink("human" if render_mode == "human" else None, rerun),
             view_envs=render_envs,
             view_run=view_run,
             recording_id=recording_id,
@@ -98,13 +113,38 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         self.control_dt: float = spec.control_dt
         self.max_episode_steps: int = spec.max_episode_steps
         self.scenario_name: str = spec.scenario_name
+        self.autoreset_mode = mode
         self.metadata = {
             "autoreset_mode": mode,
-            "render_modes": ["human"],
+            "render_modes": RENDER_MODES,
             "render_fps": round(1.0 / spec.control_dt),
         }
         self.render_mode = render_mode
+        self.render_envs = list(render_envs)
         self._all = np.ones(num_envs, dtype=bool)
+
+    @property  # type: ignore[override]
+    def spec(self) -> EnvSpec | None:
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        self._spec = with_episode_steps(value, self.max_episode_steps)
+
+    _spec: EnvSpec | None = None
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> NoReturn:
+        refuse_copy(self)
+
+    def __reduce__(self) -> NoReturn:
+        refuse_copy(self)
+
+    def render(self) -> tuple[npt.NDArray[np.uint8], ...] | None:
+        """With ``render_mode="rgb_array"``, one frame per env of ``render_envs``."""
+        if self.render_mode != "rgb_array":
+            return None
+        width, height, camera = self._frame
+        return tuple(self._handle.render(i, width, height, camera) for i in self.render_envs)
 
     def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
         n = self.num_envs
