@@ -99,6 +99,11 @@ def start_server(*extra: str, endpoint: str | None = None, server_id: str | None
                 proc.kill()
                 raise
             time.sleep(0.05)
+        except BaseException:
+            # A server that answers wrongly (another protocol version, say) must not outlive
+            # the test that started it.
+            proc.kill()
+            raise
 
 
 @pytest.fixture(scope="session")

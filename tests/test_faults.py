@@ -180,7 +180,11 @@ def test_killing_the_server_mid_episode_raises_within_the_timeout(own_server: Se
     env.step(np.zeros(4, np.float32))
     own_server.kill()
     start = time.monotonic()
-    with pytest.raises(quadzen.ServerUnavailable, match=r"no reply .* within 2 s"):
+    # Zenoh usually learns at once that the link is gone, and then says so; otherwise the
+    # query times out.
+    with pytest.raises(
+        quadzen.ServerUnavailable, match=r"is gone: the query found no server|no reply .* within 2 s"
+    ):
         for _ in range(3):
             env.step(np.zeros(4, np.float32))
     assert time.monotonic() - start < 2.0 + 1.0

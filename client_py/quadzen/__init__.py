@@ -29,11 +29,13 @@ from quadzen.errors import (
     NeedsReset,
     PayloadTooLarge,
     QuadzenError,
+    ServerBuildMismatch,
     ServerBusy,
     ServerError,
     ServerUnavailable,
     UnknownHandle,
     VersionMismatch,
+    ViewerStartFailed,
 )
 
 __all__ = [
@@ -52,11 +54,13 @@ __all__ = [
     "NeedsReset",
     "PayloadTooLarge",
     "QuadzenError",
+    "ServerBuildMismatch",
     "ServerBusy",
     "ServerError",
     "ServerUnavailable",
     "UnknownHandle",
     "VersionMismatch",
+    "ViewerStartFailed",
     "connect",
     "find_server_binary",
     "security",

@@ -32,6 +32,11 @@ class ServerBuildMismatch(QuadzenError):
     than silently used. The message names its process and how to stop it."""
 
 
+class ViewerStartFailed(QuadzenError, RuntimeError):
+    """The local rerun viewer for ``render_mode="human"`` could not be started; the message
+    names its log."""
+
+
 class InvalidArgument(QuadzenError, ValueError):
     """A client-side argument is out of its range; the message names it."""
 
