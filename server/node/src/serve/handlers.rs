@@ -499,6 +499,25 @@ mod tests {
     }
 
     #[test]
+    fn render_draws_a_bounded_frame_of_an_existing_env() {
+        let s = server(Limits::default());
+        let h = handle_of(&s.handle(Operation::Make, &make_request(2, "")).expect("made"));
+        let ask = |env: u32, width: u32, height: u32, camera: u8| {
+            let req = RenderRequest { version: PROTOCOL_VERSION, handle: h, env, width, height, camera };
+            s.handle(Operation::Render, &encode(&req))
+        };
+        let frame = decode::<quadzen_protocol::RenderReply>(&ask(1, 64, 48, 0).expect("a frame")).expect("reply");
+        assert_eq!((frame.width, frame.height, frame.rgb.len()), (64, 48, 64 * 48 * 3));
+        for (env, width, height, camera, what) in
+            [(2, 64, 48, 0, "env 2"), (0, 4096, 48, 0, "4096"), (0, 8, 8, 0, "8"), (0, 64, 48, 7, "camera = 7")]
+        {
+            let err = ask(env, width, height, camera).expect_err(what);
+            assert_eq!(err.code, ErrorCode::Malformed as u16, "{what}: {}", err.message);
+            assert!(err.message.contains(what), "{what}: {}", err.message);
+        }
+    }
+
+    #[test]
     fn a_step_over_the_cost_cap_is_refused_at_make() {
         let s = server(Limits { max_step_cost: 100, ..Limits::default() });
         let err = s.handle(Operation::Make, &make_request(64, "")).expect_err("too costly");
