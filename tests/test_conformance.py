@@ -92,7 +92,9 @@ def test_copies_and_pickles_are_refused_with_a_type_error(conn: quadzen.Connecti
         env = TrackVectorEnv(2, "hover", connection=conn)
     # A shallow copy of a gymnasium wrapper shares its inner env by design; everything that
     # reaches the env itself is refused.
-    attempts = (copy.deepcopy, pickle.dumps) if kind == "wrapped" else (copy.deepcopy, copy.copy, pickle.dumps)
+    attempts = (
+        (copy.deepcopy, pickle.dumps) if kind == "wrapped" else (copy.deepcopy, copy.copy, pickle.dumps)
+    )
     for attempt in attempts:
         with pytest.raises(TypeError, match="cannot be copied or pickled"):
             attempt(env)

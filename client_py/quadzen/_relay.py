@@ -1,7 +1,7 @@
 """Connections in a forked child. Zenoh's runtime does not survive ``fork()``: a child of a
 process that had opened a session blocks forever in ``zenoh.open``. Such a child (gymnasium's
 ``AsyncVectorEnv`` with its default context, tianshou's ``SubprocVectorEnv``) gets its
-connection through a relay instead: a fresh interpreter (``python -m quadzen._relay``) that
+connection through a relay instead: a fresh interpreter (running ``quadzen._relay.main``) that
 holds a real ``Connection`` and forwards each request over a pipe. It exits when the pipe
 closes, so it never outlives the child, and its session's end frees the child's envs.
 
@@ -76,7 +76,8 @@ class Relay:
         package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         path = os.pathsep.join(p for p in (package_root, os.environ.get("PYTHONPATH")) if p)
         self._process = subprocess.Popen(
-            [sys.executable, "-m", "quadzen._relay"],
+            # Not `-m quadzen._relay`: the package imports this module first, and runpy warns.
+            [sys.executable, "-c", "from quadzen._relay import main; main()"],
             env={**os.environ, "PYTHONPATH": path},
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
@@ -158,7 +159,8 @@ def _serve(inp: IO[bytes], out: IO[bytes]) -> None:
         conn.close()
 
 
-if __name__ == "__main__":
+def main() -> None:
+    """The relay process: serves the pipe on stdin and stdout."""
     frames_out = sys.stdout.buffer
     # The pipe carries frames only: anything printed goes to stderr.
     sys.stdout = sys.stderr

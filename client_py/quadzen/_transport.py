@@ -210,11 +210,19 @@ class Connection:
 
     def _open(self, spawn: bool) -> Any:
         embedding = spawn and _is_loopback(self.endpoint)
+        failure: Exception | None = None
         try:
             session = self._zenoh_open()
         except InvalidArgument:
             raise
-        except Exception as first:
+        except Exception as e:
+            session, failure = None, e
+            if embedding and _endpoint_accepts(self.endpoint):
+                # Another process's server may be starting: its port accepts before its Zenoh
+                # session does. Only a refusal that lasts is an authentication failure.
+                session, failure = self._open_soon(e, within=3.0)
+        if session is None:
+            first = failure
             if _endpoint_accepts(self.endpoint):
                 raise AuthenticationFailed(
                     f"the endpoint {self.endpoint} accepts connections but refused this client's Zenoh "
@@ -249,6 +257,17 @@ class Connection:
                 return self._start_embedded(binary, wait)
         except TimeoutError as e:
             raise ServerUnavailable(f"could not start a server on {self.endpoint}: {e}") from None
+
+    def _open_soon(self, error: Exception, within: float) -> tuple[Any, Exception]:
+        """Retries opening for ``within`` s: (session or None, the last error)."""
+        deadline = time.monotonic() + within
+        while time.monotonic() < deadline:
+            time.sleep(0.1)
+            try:
+                return self._zenoh_open(), error
+            except Exception as e:
+                error = e
+        return None, error
 
     def _start_embedded(self, binary: str, wait: float) -> Any:
         """Under the start lock: whoever held it before may have started the server already."""

@@ -44,8 +44,9 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     ``_name`` mask as Gymnasium expects. In ``SAME_STEP`` the info of an env whose episode
     ended describes the new episode, except ``command``: the ending step's own.
     Returned arrays are read-only views of the server's reply: no copies on this path, which
-    carries N x 35 floats a step (``np.array(obs)`` when you need to write; SB3's and torchrl's
-    wrappers copy anyway).
+    carries N x 35 floats a step (``np.array(obs)`` when you need to write; SB3's wrappers copy
+    anyway, while torchrl's ``GymWrapper`` warns once that the array is not writable and reads it
+    correctly).
 
     Viewing: ``render_mode="human"`` or ``rerun="save:PATH.rrd"`` as for the single env; the
     server logs the envs in ``render_envs`` (the first by default) as runs ``env<i>``.
