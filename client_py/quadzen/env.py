@@ -56,7 +56,29 @@ def refuse_copy(env: object) -> NoReturn:
     )
 
 
-class TrackEnv(gym.Env[ObsType, ActType]):
+class ServerBacked:
+    """What the single and the vector env share as views of server state: a ``spec`` that knows
+    the episode length, and no copies."""
+
+    max_episode_steps: int
+    _spec: EnvSpec | None = None
+
+    @property
+    def spec(self) -> EnvSpec | None:
+        return self._spec
+
+    @spec.setter
+    def spec(self, value: EnvSpec | None) -> None:
+        self._spec = with_episode_steps(value, self.max_episode_steps)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> NoReturn:
+        refuse_copy(self)
+
+    def __reduce__(self) -> NoReturn:
+        refuse_copy(self)
+
+
+class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
     """
     ## Description
 
@@ -209,22 +231,6 @@ class TrackEnv(gym.Env[ObsType, ActType]):
         self.scenario_name: str = spec.scenario_name
         self.metadata = {"render_modes": RENDER_MODES, "render_fps": round(1.0 / spec.control_dt)}
         self.render_mode = render_mode
-
-    @property  # type: ignore[override]
-    def spec(self) -> EnvSpec | None:
-        return self._spec
-
-    @spec.setter
-    def spec(self, value: EnvSpec | None) -> None:
-        self._spec = with_episode_steps(value, self.max_episode_steps)
-
-    _spec: EnvSpec | None = None
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> NoReturn:
-        refuse_copy(self)
-
-    def __reduce__(self) -> NoReturn:
-        refuse_copy(self)
 
     def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
         return {

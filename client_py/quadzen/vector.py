@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from gymnasium.envs.registration import EnvSpec
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -16,7 +15,7 @@ from quadzen import _checks, _wire
 from quadzen._handle import EnvHandle, frame_options
 from quadzen._transport import Connection
 from quadzen._viewer import viewer_sink
-from quadzen.env import RENDER_MODES, box_from_spec, refuse_copy, render_mode_checked, with_episode_steps
+from quadzen.env import RENDER_MODES, ServerBacked, box_from_spec, render_mode_checked
 
 _MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
@@ -25,7 +24,9 @@ _MODES = {
 }
 
 
-class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[Any]]):
+class TrackVectorEnv(
+    ServerBacked, VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[Any]]
+):
     """N tracking envs stepped together on the server (see ``quadzen.env.TrackEnv`` for the
     observation, action, reward and episode end of each).
 
@@ -123,22 +124,6 @@ class TrackVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         self.render_mode = render_mode
         self.render_envs = list(render_envs)
         self._all = np.ones(num_envs, dtype=bool)
-
-    @property  # type: ignore[override]
-    def spec(self) -> EnvSpec | None:
-        return self._spec
-
-    @spec.setter
-    def spec(self, value: EnvSpec | None) -> None:
-        self._spec = with_episode_steps(value, self.max_episode_steps)
-
-    _spec: EnvSpec | None = None
-
-    def __deepcopy__(self, memo: dict[int, Any]) -> NoReturn:
-        refuse_copy(self)
-
-    def __reduce__(self) -> NoReturn:
-        refuse_copy(self)
 
     def render(self) -> tuple[npt.NDArray[np.uint8], ...] | None:
         """With ``render_mode="rgb_array"``, one frame per env of ``render_envs``."""

@@ -9,8 +9,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use quadzen_sim::Scenario;
 use quadzen_sim::frames::Vec3;
-use quadzen_sim::render::{Camera, Scene, TRAIL_CAPACITY, Trail, render};
-use tiny_skia::{Color, PixmapMut};
+use quadzen_sim::render::{Camera, Scene, TRAIL_CAPACITY, Trail, blank, render};
 
 const CIRCLE: &str = include_str!("../../../scenarios/circle.toml");
 const SIDE: u32 = 480;
@@ -52,51 +51,14 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    // The floor under any frame: the renderer's own clear and RGBA-to-RGB packing, redone
-    // here since it is not public.
+    // The floor under any frame: the renderer's own clear and RGBA-to-RGB packing.
     g.bench_function("baseline_clear_and_pack", |b| {
         b.iter(|| {
-            let pixels = (SIDE * SIDE) as usize;
-            out.resize(4 * pixels, 0);
-            let mut pixmap = PixmapMut::from_bytes(&mut out, SIDE, SIDE).expect("a valid size");
-            pixmap.fill(Color::from_rgba8(244, 244, 238, 255));
-            pack(&mut out, pixels);
+            blank(SIDE, SIDE, &mut out).expect("a valid size");
             black_box(out.len())
         })
     });
     g.finish();
-}
-
-/// A copy of `render::frame::rgba_to_rgb_in_place` (private to the crate), so that the
-/// baseline packs exactly as a frame does.
-fn pack(buf: &mut Vec<u8>, pixels: usize) {
-    #[inline(always)]
-    fn block(src: &[u8], dst: &mut [u8]) {
-        for (d, s) in dst.chunks_exact_mut(3).zip(src.chunks_exact(4)) {
-            d.copy_from_slice(&s[..3]);
-        }
-    }
-    let blocks = pixels / 4;
-    let mut i0 = 0;
-    while i0 < blocks {
-        let i1 = (i0 + i0 / 3).min(blocks);
-        if i1 == i0 {
-            let mut px = [0u8; 16];
-            px.copy_from_slice(&buf[16 * i0..16 * i0 + 16]);
-            block(&px, &mut buf[12 * i0..12 * i0 + 12]);
-            i0 += 1;
-            continue;
-        }
-        let (head, tail) = buf.split_at_mut(16 * i0);
-        for (d, s) in head[12 * i0..12 * i1].chunks_exact_mut(12).zip(tail[..16 * (i1 - i0)].chunks_exact(16)) {
-            block(s, d);
-        }
-        i0 = i1;
-    }
-    for i in 4 * blocks..pixels {
-        buf.copy_within(4 * i..4 * i + 3, 3 * i);
-    }
-    buf.truncate(3 * pixels);
 }
 
 criterion_group!(benches, bench);

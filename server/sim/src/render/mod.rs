@@ -63,3 +63,17 @@ pub fn render(
 
 #[cfg(test)]
 mod tests;
+
+/// A frame of background only: the clear and the RGB packing every frame pays, so benchmarks
+/// can read a frame's cost against its floor.
+///
+/// # Errors
+///
+/// [`RenderError::Size`] as for [`render`].
+pub fn blank(width: u32, height: u32, out: &mut Vec<u8>) -> Result<(), RenderError> {
+    let sides = MIN_SIDE..=MAX_SIDE;
+    if !sides.contains(&width) || !sides.contains(&height) {
+        return Err(RenderError::Size { width, height });
+    }
+    frame::draw_rgb(out, width, height, scene::BACKGROUND, |_| ()).ok_or(RenderError::Size { width, height })
+}
