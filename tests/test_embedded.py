@@ -135,3 +135,31 @@ def test_a_server_of_another_build_is_refused_and_named(tmp_path: Path, reaper: 
     assert "ServerBuildMismatch" in err and "00000000deadbeef" in err, err[-3000:]
     assert f"kill {pid}" in err, "the message names the stale server's process"
     assert alive(pid), "refusing it does not stop it"
+
+
+SAVES = textwrap.dedent(
+    """
+    import sys, gymnasium, numpy as np, quadzen
+    env = gymnasium.make("quadzen/Track-v0", scenario="hover", rerun="save:" + sys.argv[1])
+    env.reset(seed=0)
+    env.step(np.zeros(4, np.float32))
+    env.close()
+    print(env.unwrapped._handle.connection.server_pid, flush=True)
+    """
+)
+
+
+def test_a_process_that_did_not_start_the_server_still_gets_its_recording(
+    tmp_path: Path, reaper: list[int]
+) -> None:
+    env = embedded_env(tmp_path / "cache", idle=10)
+    first = run_client(env)
+    assert first.returncode == 0, first.stderr.decode()[-3000:]
+    reaper.append(int(first.stdout.split()[0]))
+    target = tmp_path / "flight.rrd"
+    out = subprocess.run(
+        [sys.executable, "-c", SAVES, str(target)], env=env, capture_output=True, timeout=90, check=False
+    )
+    assert out.returncode == 0, out.stderr.decode()[-3000:]
+    assert out.stdout.split() == first.stdout.split()[:1], "the running server was reused"
+    assert target.is_file() and target.stat().st_size > 0, "the recording was moved to the path asked for"

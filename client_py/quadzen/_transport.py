@@ -180,6 +180,10 @@ class Connection:
         self.hello = _wire.decode_hello_reply(self.hello_bytes)
         if spawn and _is_loopback(endpoint):
             self._refuse_other_build()
+            # A server another client here started saves where its record says.
+            rec = _embedded.record(endpoint)
+            if self.recordings_dir is None and rec is not None:
+                self.recordings_dir = Path(rec.recordings_dir)
 
     def _connect_by_relay(self, spawn: bool) -> None:
         options = {
