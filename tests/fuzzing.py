@@ -1,4 +1,4 @@
-"""A network fuzzer for `quadzen serve`: hostile queries on the five operation keys, then checks
+"""A network fuzzer for `quadzen serve`: hostile queries on the six operation keys, then checks
 that the server is alive, still answers, still runs a clean env, and did not grow its threads
 or memory.
 
@@ -43,7 +43,7 @@ from quadzen.env import TrackEnv
 from quadzen.errors import ServerError, from_code
 
 REPO = Path(__file__).resolve().parents[1]
-OPERATIONS = ("hello", "make", "reset", "step", "close")
+OPERATIONS = ("hello", "make", "reset", "step", "close", "render")
 #: Messages between barriers: drain, close the handles fuzzed makes created, re-make dead slots.
 BARRIER_EVERY = 2000
 #: No reply for this many queries in a row: the server has stopped answering.
@@ -433,6 +433,7 @@ class Generator:
             ("step", 12, self.hostile_step),
             ("reset", 6, self.hostile_reset),
             ("close", 3, self.hostile_close),
+            ("render", 3, self.hostile_render),
         )
         if kinds:
             unknown = set(kinds) - {k for k, _, _ in self.kinds}
@@ -922,6 +923,18 @@ class Generator:
         top = 1 << (HANDLE_BITS - 1)
         h = rng.choice((0, 1, 2 * top - 1, top, rng.getrandbits(HANDLE_BITS)))
         return Message("close", _wire.encode_close(h), "close")
+
+    def hostile_render(self) -> Message:
+        """Frames of kept handles with sides at and beyond the bounds, envs out of range and
+        unknown cameras: each costs at most one bounded frame."""
+        rng = self.rng
+        s = self.slot()
+        side = (0, 1, 15, 16, 64, 1024, 1025, 1 << 31, (1 << 32) - 1)
+        env = rng.choice((0, 0, 1, 1 << 20, (1 << 32) - 1))
+        payload = _wire.encode_render(
+            s.handle, env, rng.choice(side), rng.choice(side), rng.choice((0, 1, 2, 255))
+        )
+        return Message("render", payload, "render", s.handle, clean=True)
 
 
 # ---- the run --------------------------------------------------------------------------------------
