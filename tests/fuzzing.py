@@ -1031,6 +1031,7 @@ _DECODERS: dict[str, Callable[[bytes], Any]] = {
     "reset": _wire.decode_batch_reply,
     "step": _wire.decode_batch_reply,
     "close": _wire.decode_close_reply,
+    "render": _wire.decode_render_reply,
 }
 
 

@@ -1,4 +1,4 @@
-"""Network fuzzer of `quadzen serve` (issue 10): hostile queries on the five operation keys.
+"""Network fuzzer of `quadzen serve` (issue 10): hostile queries on the six operation keys.
 
 The fuzzer itself is `tests/fuzzing.py` (the end-to-end suite runs a short round of it in
 `tests/test_fuzz.py`); this is its command line, for long runs and for fuzzing a server that is
