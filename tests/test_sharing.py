@@ -417,6 +417,12 @@ SLOW_STEPPER = textwrap.dedent(
 )
 
 
+# A step that waited behind the slow client's (a tenth of a second or more) would be about 100x
+# a solo step (~1 ms). On 2 cores the slow client's own process takes one, so an unstalled
+# step's p99 still runs 2-3.5x solo here; 5x separates the two.
+STALL_FACTOR = 5
+
+
 def test_one_clients_slow_step_does_not_stall_another() -> None:
     # One stepping thread: the slow client's batch then takes one core, as a 1-core step would.
     s = start_server("--threads", "1")
@@ -460,11 +466,11 @@ def test_one_clients_slow_step_does_not_stall_another() -> None:
             time.sleep(0.3)
             loaded = np.percentile(step_latencies(env, 200), 99)
             rounds.append((solo, loaded))
-            if loaded <= 2 * solo:
+            if loaded <= STALL_FACTOR * solo:
                 break
         stop.set()
         greeter.join()
-        assert any(loaded <= 2 * solo for solo, loaded in rounds), rounds
+        assert any(loaded <= STALL_FACTOR * solo for solo, loaded in rounds), rounds
         assert max(hellos) < 0.1, f"a hello waited {max(hellos):.3f} s"
     finally:
         if slow is not None:
