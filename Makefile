@@ -17,7 +17,7 @@ VPY := $(VENV)/bin/python
 # The client and the end-to-end tests use this build of the server.
 export QUADZEN_SERVER ?= $(BIN)
 
-.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench fmt clean-cache
+.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench fmt vectors clean-cache
 
 all: build
 
@@ -80,6 +80,11 @@ bench:
 
 fmt:
 	$(CARGO) fmt --all
+
+# Rewrites the wire's committed description (client_py/quadzen/protocol.json) and golden
+# vectors (tests/vectors/) from the Rust definitions; `make test` fails while they differ.
+vectors:
+	UPDATE_VECTORS=1 $(CARGO) test --release --locked -p quadzen-protocol --test schema --test golden_vectors
 
 clean-cache:
 	rm -rf "$(QUADZEN_CACHE)"

@@ -14,6 +14,7 @@ import pytest
 
 import quadzen
 from quadzen import _wire
+from quadzen.codes import ErrorCode
 from quadzen.env import TrackEnv
 
 from conftest import Server
@@ -59,7 +60,7 @@ def test_nan_or_inf_in_an_action_names_env_and_element(
 ) -> None:
     with pytest.raises(quadzen.BadAction, match="env 0, element 2") as err:
         good_env.step(np.array([0, 0, bad, 0], np.float32))
-    assert err.value.code == 4 and "finite" in err.value.message
+    assert err.value.code == ErrorCode.BAD_ACTION and "finite" in err.value.message
     still_serves(conn, good_env)
 
 
@@ -73,7 +74,7 @@ def test_malformed_payload(conn: quadzen.Connection, good_env: TrackEnv) -> None
     with pytest.raises(quadzen.ServerError, match="malformed") as err:
         # A well-framed client id that is not UTF-8.
         conn.request("make", struct.pack("<IQ", _wire.PROTOCOL_VERSION, 2) + b"\xff\xfe")
-    assert err.value.code == 1
+    assert err.value.code == ErrorCode.MALFORMED
     still_serves(conn, good_env)
 
 

@@ -23,6 +23,7 @@ import zenoh
 import quadzen
 from quadzen import _wire
 from quadzen._transport import _client_config
+from quadzen.codes import ErrorCode
 from quadzen.env import TrackEnv
 from quadzen.vector import TrackVectorEnv
 
@@ -342,7 +343,7 @@ def test_big_inputs_cost_bounded_memory_and_errors_stay_short(server: Server) ->
         )
         (reply,) = raw_query(session, server, "make", big)
         err = _wire.decode_error_reply(reply.err.payload.to_bytes())
-        assert err.code == 6 and len(err.message) < 4096, (err.code, len(err.message))
+        assert err.code == ErrorCode.TOO_LARGE and len(err.message) < 4096, (err.code, len(err.message))
         # Far over Zenoh's limit: dropped before it is reassembled, so no reply at all.
         huge = big + bytes(16 << 20)
         answers = [r for r in raw_query(session, server, "make", huge, timeout=3) if not is_zenoh_timeout(r)]
@@ -354,7 +355,7 @@ def test_big_inputs_cost_bounded_memory_and_errors_stay_short(server: Server) ->
         )
         (reply,) = raw_query(session, server, "make", payload)
         err = _wire.decode_error_reply(reply.err.payload.to_bytes())
-        assert err.code == 5 and len(err.message) <= 2048, len(err.message)
+        assert err.code == ErrorCode.BAD_SCENARIO and len(err.message) <= 2048, len(err.message)
         assert server.rss_kib() - rss < 64 << 10, "a few large requests grew the server by 64 MiB"
     finally:
         session.close()

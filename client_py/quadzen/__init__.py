@@ -15,12 +15,14 @@ from gymnasium.envs.registration import register, registry
 
 from quadzen import security
 from quadzen._transport import DEFAULT_ENDPOINT, Connection, ZenohConfig, find_server_binary
+from quadzen.codes import Crash
 from quadzen.errors import (
     AccessDenied,
     AuthenticationFailed,
     BadAction,
     BadReset,
     BadScenario,
+    Forbidden,
     ForeignReply,
     InvalidArgument,
     InvalidArgumentType,
@@ -46,6 +48,8 @@ __all__ = [
     "BadReset",
     "BadScenario",
     "Connection",
+    "Crash",
+    "Forbidden",
     "ForeignReply",
     "InvalidArgument",
     "InvalidArgumentType",

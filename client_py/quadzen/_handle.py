@@ -19,10 +19,11 @@ import numpy.typing as npt
 from quadzen import _checks, _wire
 from quadzen._transport import DEFAULT_ENDPOINT, DEFAULT_SERVER_ID, Connection, acquire_shared, release_shared
 from quadzen._viewer import server_side_save
+from quadzen.codes import Autoreset, Camera
 from quadzen.errors import InvalidArgument, InvalidArgumentType
 
-AUTORESET_CODES = {"next_step": 0, "same_step": 1, "disabled": 2}
-CAMERA_CODES = {"chase": 0, "fixed": 1}
+AUTORESET_CODES = {m.name.lower(): m for m in Autoreset}
+CAMERA_CODES = {m.name.lower(): m for m in Camera}
 #: Frame sides the server draws, pixels.
 FRAME_SIDES = (16, 1024)
 

@@ -164,11 +164,11 @@ class Connection:
         _relay.mark_zenoh_used()
         self._session = self._open(spawn)
         self._token = self._session.liveliness().declare_token(
-            f"quadzen/v1/{server_id}/clients/{self.client_id}"
+            _wire.client_token_key(server_id, self.client_id)
         )
         self._queriers = {
             op: self._session.declare_querier(
-                f"quadzen/v1/{server_id}/{op}",
+                _wire.operation_key(server_id, op),
                 timeout=self.timeout,
                 consolidation=zenoh.ConsolidationMode.NONE,
                 express=True,
@@ -412,7 +412,7 @@ class Connection:
                     f"the quadzen server `{self.server_id}` at {self.endpoint} is up (its liveliness "
                     f"token is visible) but did not answer hello within {self.timeout:g} s: an "
                     "access-control rule on the server or a router likely denies this client's queries on "
-                    f"quadzen/v1/{self.server_id}/*; check its access_control for your user"
+                    f"{_wire.operation_key(self.server_id, '*')}; check its access_control for your user"
                 ) from None
             others = f"; servers seen there: {', '.join(sorted(seen))}" if seen else ""
             raise ServerUnavailable(f"{e}{others}") from None
@@ -513,7 +513,7 @@ def _servers_seen(session: Any, timeout: float) -> set[str]:
     """Ids of the servers whose liveliness tokens ``session`` sees."""
     seen: set[str] = set()
     with contextlib.suppress(Exception):
-        for reply in session.liveliness().get("quadzen/v1/servers/*", timeout=timeout):
+        for reply in session.liveliness().get(_wire.server_token_key("*"), timeout=timeout):
             if reply.ok is not None:
                 seen.add(str(reply.ok.key_expr).rsplit("/", 1)[-1])
     return seen

@@ -1,40 +1,76 @@
-"""The wire format: the only module that knows the bincode layouts of ``docs/protocol.md``.
+"""The wire format, built from ``protocol.json``: the message layouts and codes that the
+server's protocol crate writes (``make vectors``), so this module knows no layout of its own.
 
 bincode 2 with fixed-width little-endian integers: integers are ``<u1/<u4/<u8``, ``f32``/``f64``
-little-endian, a string or a sequence is a ``u64`` length then its elements. Arrays in replies
-are returned as read-only ``numpy.frombuffer`` views into the reply bytes, never copied.
+little-endian, a string or a sequence is a ``u64`` length then its elements. Float and byte
+columns in replies are read-only ``numpy.frombuffer`` views into the reply bytes, never copied.
+
+Each reply type below is a dataclass whose fields must be the schema's, in its order; on import
+the module checks that, and the codes of ``codes.py``, against the schema. Adding a field to a
+message on the Rust side then fails here by name until the dataclass, its consumer, has it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from importlib import resources
+from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
 
-PROTOCOL_VERSION = 4
-#: The largest request a server decodes (``MAX_REQUEST_BYTES`` in ``server/protocol``).
-MAX_REQUEST_BYTES = 1 << 20
-
-F32 = npt.NDArray[np.float32]
-U8 = npt.NDArray[np.uint8]
+from quadzen import codes
 
 
 class WireError(ValueError):
     """A payload that does not decode as the expected message."""
 
 
+def _load_schema() -> dict[str, Any]:
+    schema: dict[str, Any] = json.loads(resources.files("quadzen").joinpath("protocol.json").read_text())
+    return schema
+
+
+SCHEMA: Final = _load_schema()
+PROTOCOL_VERSION: Final[int] = SCHEMA["protocol_version"]
+#: The largest request a server decodes.
+MAX_REQUEST_BYTES: Final[int] = SCHEMA["max_request_bytes"]
+#: Key templates, with ``{server_id}``, ``{operation}`` and ``{client_id}`` to fill in.
+KEYS: Final[dict[str, str]] = SCHEMA["keys"]
+
+
+def operation_key(server_id: str, operation: str) -> str:
+    return KEYS["operation"].format(server_id=server_id, operation=operation)
+
+
+def client_token_key(server_id: str, client_id: str) -> str:
+    return KEYS["client_token"].format(server_id=server_id, client_id=client_id)
+
+
+def server_token_key(server_id: str) -> str:
+    return KEYS["server_token"].format(server_id=server_id)
+
+
+F32 = npt.NDArray[np.float32]
+U8 = npt.NDArray[np.uint8]
+
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
-_F32 = np.dtype("<f4")
-_U8 = np.dtype("u1")
-
-
-def _str(s: str) -> bytes:
-    b = s.encode()
-    return _U64.pack(len(b)) + b
+# The formats read as numpy views (the bulk columns) and as lists of ints (small metadata).
+_VIEWS: Final[dict[str, np.dtype[Any]]] = {"F32": np.dtype("<f4"), "U8": np.dtype("u1")}
+_INT_LISTS: Final[dict[str, np.dtype[Any]]] = {"U32": np.dtype("<u4"), "U64": np.dtype("<u8")}
+_SCALARS: Final = {
+    "U8": struct.Struct("<B"),
+    "U16": struct.Struct("<H"),
+    "U32": _U32,
+    "U64": _U64,
+    "F32": struct.Struct("<f"),
+    "F64": struct.Struct("<d"),
+}
 
 
 class _Reader:
@@ -44,130 +80,169 @@ class _Reader:
         self.buf = buf
         self.pos = 0
 
-    def _take(self, n: int) -> int:
+    def take(self, n: int) -> int:
         start = self.pos
         if start + n > len(self.buf):
             raise WireError(f"payload ends at byte {len(self.buf)}, needed {start + n}")
         self.pos = start + n
         return start
 
-    def u8(self) -> int:
-        return self.buf[self._take(1)]
-
-    def u16(self) -> int:
-        return int(struct.unpack_from("<H", self.buf, self._take(2))[0])
-
-    def u32(self) -> int:
-        return int(_U32.unpack_from(self.buf, self._take(4))[0])
-
-    def u64(self) -> int:
-        return int(_U64.unpack_from(self.buf, self._take(8))[0])
-
-    def u128(self) -> int:
-        return int.from_bytes(self.buf[self._take(16) : self.pos], "little")
-
-    def f64(self) -> float:
-        return float(struct.unpack_from("<d", self.buf, self._take(8))[0])
-
-    def string(self) -> str:
-        n = self.u64()
-        start = self._take(n)
-        return self.buf[start : start + n].decode()
-
-    def strings(self) -> list[str]:
-        return [self.string() for _ in range(self.u64())]
-
-    def array(self, dtype: np.dtype[Any], itemsize: int) -> npt.NDArray[Any]:
-        n = self.u64()
-        start = self._take(n * itemsize)
-        return np.frombuffer(self.buf, dtype=dtype, count=n, offset=start)
-
-    def f32s(self) -> F32:
-        return self.array(_F32, 4)
-
-    def u8s(self) -> U8:
-        return self.array(_U8, 1)
-
-    def u32s(self) -> list[int]:
-        return [int(x) for x in self.array(np.dtype("<u4"), 4)]
-
-    def u64s(self) -> list[int]:
-        return [int(x) for x in self.array(np.dtype("<u8"), 8)]
+    def length(self) -> int:
+        return int(_U64.unpack_from(self.buf, self.take(8))[0])
 
     def done(self, what: str) -> None:
         if self.pos != len(self.buf):
             raise WireError(f"malformed {what}: {len(self.buf) - self.pos} trailing bytes")
 
 
-# ---- requests ---------------------------------------------------------------------------
+_Read = Callable[[_Reader], Any]
+_Write = Callable[[list[Any], Any], None]
 
 
-def encode_hello() -> bytes:
-    return struct.pack("<I", PROTOCOL_VERSION)
+def _fields(name: str) -> list[tuple[str, Any]]:
+    try:
+        container = SCHEMA["messages"][name]
+    except KeyError:
+        raise WireError(f"the protocol schema has no message {name}") from None
+    return [next(iter(f.items())) for f in container["STRUCT"]]
 
 
-def encode_make(
-    *,
-    client_id: str,
-    scenario: str,
-    inline: bool,
-    overrides_json: str,
-    num_envs: int,
-    seed: int,
-    autoreset: int,
-    viewer: str = "",
-    view_envs: list[int] | None = None,
-    view_run: str = "",
-    recording_id: str = "",
-) -> bytes:
-    envs = np.asarray(view_envs or [], dtype="<u4")
-    return b"".join(
-        [
-            struct.pack("<I", PROTOCOL_VERSION),
-            _str(client_id),
-            _str(scenario),
-            struct.pack("<B", 1 if inline else 0),
-            _str(overrides_json),
-            struct.pack("<IQB", num_envs, seed, autoreset),
-            _str(viewer),
-            struct.pack("<Q", envs.size),
-            envs.tobytes(),
-            _str(view_run),
-            _str(recording_id),
-        ]
-    )
+def _read_scalar(s: struct.Struct) -> _Read:
+    return lambda r: s.unpack_from(r.buf, r.take(s.size))[0]
 
 
-def _head(handle: int) -> bytes:
-    """The version and the 128-bit handle every request on a handle starts with."""
-    return _U32.pack(PROTOCOL_VERSION) + handle.to_bytes(16, "little")
+def _read_view(dtype: np.dtype[Any]) -> _Read:
+    def read(r: _Reader) -> npt.NDArray[Any]:
+        n = r.length()
+        return np.frombuffer(r.buf, dtype=dtype, count=n, offset=r.take(n * dtype.itemsize))
+
+    return read
 
 
-def encode_reset(handle: int, seeds: list[int] | None, mask: npt.ArrayLike | None) -> bytes:
-    s = np.asarray(seeds if seeds is not None else [], dtype="<u8")
-    m = np.asarray(mask if mask is not None else [], dtype=bool).astype("u1", copy=False)
-    return b"".join(
-        [
-            _head(handle),
-            _U64.pack(s.size),
-            s.tobytes(),
-            struct.pack("<Q", m.size),
-            m.tobytes(),
-        ]
-    )
+def _read_string(r: _Reader) -> str:
+    n = r.length()
+    start = r.take(n)
+    return r.buf[start : start + n].decode()
 
 
-def encode_step(handle: int, actions: F32) -> bytes:
-    """``actions`` must already be a C-contiguous little-endian float32 array."""
-    return _head(handle) + _U64.pack(actions.size) + actions.tobytes()
+def _reader(fmt: Any) -> _Read:
+    if isinstance(fmt, str) and fmt in _SCALARS:
+        return _read_scalar(_SCALARS[fmt])
+    if fmt == "U128":
+        return lambda r: int.from_bytes(r.buf[r.take(16) : r.pos], "little")
+    if fmt == "STR":
+        return _read_string
+    if fmt == "BYTES":
+        return _read_view(_VIEWS["U8"])
+    if isinstance(fmt, dict) and "SEQ" in fmt:
+        item = fmt["SEQ"]
+        if item in _VIEWS:
+            return _read_view(_VIEWS[item])
+        if item in _INT_LISTS:
+            view = _read_view(_INT_LISTS[item])
+            return lambda r: [int(x) for x in view(r)]
+        read_item = _reader(item)
+        return lambda r: [read_item(r) for _ in range(r.length())]
+    if isinstance(fmt, dict) and "TYPENAME" in fmt:
+        return _struct_reader(_CLASSES[fmt["TYPENAME"]])
+    raise WireError(f"the protocol schema uses a format this client cannot read: {fmt!r}")
 
 
-def encode_close(handle: int) -> bytes:
-    return _head(handle)
+def _struct_reader(cls: type[Any]) -> _Read:
+    name = cls.__name__
+    schema_names = [n for n, _ in _fields(name)]
+    declared = [f.name for f in dataclasses.fields(cls)]
+    if schema_names != declared:
+        raise WireError(f"_wire.{name} has fields {declared}; the protocol's {name} has {schema_names}")
+    # Columns (the bulk of a batch reply) are read inline; other fields through their reader.
+    plan = [
+        (_column_dtype(fmt), None if _column_dtype(fmt) is not None else _reader(fmt))
+        for _, fmt in _fields(name)
+    ]
+    length = _U64.unpack_from
+    frombuffer = np.frombuffer
+
+    def read(r: _Reader) -> Any:
+        buf, values = r.buf, []
+        for dtype, other in plan:
+            if dtype is None:
+                values.append(other(r))  # type: ignore[misc]
+                continue
+            pos = r.take(8)
+            n = length(buf, pos)[0]
+            values.append(frombuffer(buf, dtype=dtype, count=n, offset=r.take(n * dtype.itemsize)))
+        return cls(*values)
+
+    return read
 
 
-def encode_render(handle: int, env: int, width: int, height: int, camera: int) -> bytes:
-    return _head(handle) + struct.pack("<IIIB", env, width, height, camera)
+def _column_dtype(fmt: Any) -> np.dtype[Any] | None:
+    if fmt == "BYTES":
+        return _VIEWS["U8"]
+    if isinstance(fmt, dict) and fmt.get("SEQ") in _VIEWS:
+        return _VIEWS[fmt["SEQ"]]
+    return None
+
+
+def _writer(fmt: Any) -> _Write:
+    """A function appending the encoding of one field to a list of parts. Arrays go in as
+    memoryviews, so that the final join is the only copy of their data."""
+    if isinstance(fmt, str) and fmt in _SCALARS:
+        pack = _SCALARS[fmt].pack
+        return lambda parts, x: parts.append(pack(x))
+    if fmt == "U128":
+        return lambda parts, x: parts.append(int(x).to_bytes(16, "little"))
+    if fmt == "STR":
+
+        def write_str(parts: list[Any], s: str) -> None:
+            b = s.encode()
+            parts += (_U64.pack(len(b)), b)
+
+        return write_str
+    arrays = {**_VIEWS, **_INT_LISTS}
+    if isinstance(fmt, dict) and fmt.get("SEQ") in arrays:
+        dtype = arrays[fmt["SEQ"]]
+
+        def write_array(parts: list[Any], xs: Any) -> None:
+            a = xs if type(xs) is np.ndarray and xs.dtype == dtype and xs.flags.c_contiguous else None
+            if a is None:
+                a = np.ascontiguousarray(xs, dtype=dtype)
+            parts.append(_U64.pack(a.size))
+            parts.append(a.data.cast("B"))
+
+        return write_array
+    raise WireError(f"the protocol schema uses a format this client cannot write: {fmt!r}")
+
+
+def _encoder(name: str) -> Callable[..., bytes]:
+    """An encoder of request ``name`` taking every field but ``version`` by keyword."""
+    fields = _fields(name)
+    if not fields or fields[0][0] != "version":
+        raise WireError(f"the protocol schema's {name} does not start with its version")
+    writers = [(n, _writer(fmt)) for n, fmt in fields[1:]]
+    names = [n for n, _ in writers]
+    head = _U32.pack(PROTOCOL_VERSION)
+
+    def encode(**values: Any) -> bytes:
+        parts: list[Any] = [head]
+        try:
+            for n, write in writers:
+                write(parts, values[n])
+        except KeyError:
+            raise WireError(f"{name} needs the fields {names}, got {sorted(values)}") from None
+        if len(values) != len(names):
+            raise WireError(f"{name} needs the fields {names}, got {sorted(values)}")
+        return b"".join(parts)
+
+    return encode
+
+
+def _check_codes() -> None:
+    for name, enum in codes.ALL.items():
+        schema = {c["name"]: c["value"] for c in SCHEMA["codes"][name]}
+        ours = {m.name.lower(): m.value for m in enum}
+        if schema != ours:
+            raise WireError(f"quadzen.codes.{name} is {ours}; the protocol schema has {schema}")
 
 
 # ---- replies ----------------------------------------------------------------------------
@@ -241,7 +316,7 @@ class RenderReply:
 
 @dataclass(frozen=True)
 class CloseReply:
-    closed: bool
+    closed: int
 
 
 @dataclass(frozen=True)
@@ -250,55 +325,45 @@ class ErrorReply:
     message: str
 
 
+_CLASSES: Final[dict[str, type[Any]]] = {
+    cls.__name__: cls
+    for cls in (HelloReply, SpaceSpec, MakeReply, BatchReply, RenderReply, CloseReply, ErrorReply)
+}
+
+
+def _decoder(cls: type[Any], what: str) -> Callable[[bytes], Any]:
+    read = _struct_reader(cls)
+
+    def decode(buf: bytes) -> Any:
+        r = _Reader(buf)
+        out = read(r)
+        r.done(what)
+        return out
+
+    return decode
+
+
+_check_codes()
+_hello = _decoder(HelloReply, "hello reply")
+_make = _decoder(MakeReply, "make reply")
+_batch = _decoder(BatchReply, "batch reply")
+_render = _decoder(RenderReply, "render reply")
+_close = _decoder(CloseReply, "close reply")
+_error = _decoder(ErrorReply, "error reply")
+
+
 def decode_hello_reply(buf: bytes) -> HelloReply:
-    r = _Reader(buf)
-    out = HelloReply(r.u32(), r.string(), r.string(), r.strings(), r.strings(), r.u64(), r.u64())
-    r.done("hello reply")
+    out: HelloReply = _hello(buf)
     return out
 
 
-def _space(r: _Reader) -> SpaceSpec:
-    return SpaceSpec(r.u32s(), r.string(), r.f32s(), r.f32s(), r.strings())
-
-
 def decode_make_reply(buf: bytes) -> MakeReply:
-    r = _Reader(buf)
-    out = MakeReply(
-        handle=r.u128(),
-        num_envs=r.u32(),
-        observation=_space(r),
-        action=_space(r),
-        privileged_names=r.strings(),
-        control_dt=r.f64(),
-        max_episode_steps=r.u64(),
-        scenario_name=r.string(),
-        action_mode=r.string(),
-        autoreset=r.u8(),
-        viewer_status=r.string(),
-    )
-    r.done("make reply")
+    out: MakeReply = _make(buf)
     return out
 
 
 def decode_batch_reply(buf: bytes) -> BatchReply:
-    r = _Reader(buf)
-    out = BatchReply(
-        num_envs=r.u32(),
-        obs_len=r.u32(),
-        obs=r.f32s(),
-        reward=r.f32s(),
-        terminated=r.u8s(),
-        truncated=r.u8s(),
-        t=r.f32s(),
-        e_p=r.f32s(),
-        crash=r.u8s(),
-        privileged=r.f32s(),
-        command=r.f32s(),
-        final_obs=r.f32s(),
-        final_mask=r.u8s(),
-        reset_mask=r.u8s(),
-    )
-    r.done("batch reply")
+    out: BatchReply = _batch(buf)
     n, d = out.num_envs, out.obs_len
     if (
         out.obs.size != n * d
@@ -311,28 +376,84 @@ def decode_batch_reply(buf: bytes) -> BatchReply:
 
 
 def decode_render_reply(buf: bytes) -> RenderReply:
-    r = _Reader(buf)
-    width, height, rgb = r.u32(), r.u32(), r.u8s()
-    r.done("render reply")
-    if rgb.size != width * height * 3:
-        raise WireError(f"render reply of {rgb.size} bytes is not {width} x {height} x 3")
-    return RenderReply(width, height, rgb.reshape(height, width, 3))
+    out: RenderReply = _render(buf)
+    if out.rgb.size != out.width * out.height * 3:
+        raise WireError(f"render reply of {out.rgb.size} bytes is not {out.width} x {out.height} x 3")
+    return dataclasses.replace(out, rgb=out.rgb.reshape(out.height, out.width, 3))
 
 
 def decode_close_reply(buf: bytes) -> CloseReply:
-    r = _Reader(buf)
-    out = CloseReply(bool(r.u8()))
-    r.done("close reply")
+    out: CloseReply = _close(buf)
     return out
 
 
 def decode_error_reply(buf: bytes) -> ErrorReply:
-    r = _Reader(buf)
-    out = ErrorReply(r.u16(), r.string())
-    r.done("error reply")
+    out: ErrorReply = _error(buf)
     return out
 
 
 def decode_request_version(buf: bytes) -> int:
     """The leading protocol version of a request (for tests and diagnostics)."""
-    return _Reader(buf).u32()
+    return int(_U32.unpack_from(buf, _Reader(buf).take(4))[0])
+
+
+# ---- requests ---------------------------------------------------------------------------
+
+_hello_request = _encoder("Hello")
+_make_request = _encoder("MakeRequest")
+_reset_request = _encoder("ResetRequest")
+_step_request = _encoder("StepRequest")
+_close_request = _encoder("CloseRequest")
+_render_request = _encoder("RenderRequest")
+
+
+def encode_hello() -> bytes:
+    return _hello_request()
+
+
+def encode_make(
+    *,
+    client_id: str,
+    scenario: str,
+    inline: bool,
+    overrides_json: str,
+    num_envs: int,
+    seed: int,
+    autoreset: int,
+    viewer: str = "",
+    view_envs: list[int] | None = None,
+    view_run: str = "",
+    recording_id: str = "",
+) -> bytes:
+    return _make_request(
+        client_id=client_id,
+        scenario=scenario,
+        inline=1 if inline else 0,
+        overrides_json=overrides_json,
+        num_envs=num_envs,
+        seed=seed,
+        autoreset=autoreset,
+        viewer=viewer,
+        view_envs=view_envs or [],
+        view_run=view_run,
+        recording_id=recording_id,
+    )
+
+
+def encode_reset(handle: int, seeds: list[int] | None, mask: npt.ArrayLike | None) -> bytes:
+    m = np.asarray(mask if mask is not None else [], dtype=bool).astype("u1", copy=False)
+    return _reset_request(handle=handle, seeds=seeds if seeds is not None else [], mask=m)
+
+
+def encode_step(handle: int, actions: F32) -> bytes:
+    """``actions`` should already be a C-contiguous little-endian float32 array (then it is
+    copied once, into the payload)."""
+    return _step_request(handle=handle, actions=actions)
+
+
+def encode_close(handle: int) -> bytes:
+    return _close_request(handle=handle)
+
+
+def encode_render(handle: int, env: int, width: int, height: int, camera: int) -> bytes:
+    return _render_request(handle=handle, env=env, width=width, height=height, camera=camera)

@@ -132,9 +132,10 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
     - Termination: a crash (ground, leaving the arena box, or |E_p| above the limit).
     - Truncation: the scenario's end (warm-up plus duration).
 
-    ``info``: ``t`` (simulated time, s), ``e_p`` (true |E_p|, m), ``crash`` (0 none, 1 ground,
-    2 box, 3 position error, 4 diverged), ``privileged`` (true mass, drag, k_h, motor time
-    constant, latency, wind; names in ``privileged_names``) for asymmetric critics, and
+    ``info``: ``t`` (simulated time, s), ``e_p`` (true |E_p|, m), ``crash`` (a ``quadzen.Crash``
+    code: 0 none, 1 ground, 2 out of bounds, 3 position error, 4 diverged), ``privileged``
+    (true mass, drag, k_h, motor time constant, latency, wind; names in ``privileged_names``)
+    for asymmetric critics, and
     ``command``: the rate command applied to the plant in the step, float32
     ``(c_cmd m/s^2, w_des x, y, z rad/s)`` after the action's mapping (in ``none`` mode the
     baseline's), for measuring control effort in any action mode; zero after ``reset``. No

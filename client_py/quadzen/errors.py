@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from quadzen.codes import ErrorCode
+
 
 class QuadzenError(Exception):
     """Base of every quadzen error."""
@@ -48,7 +50,7 @@ class InvalidArgumentType(QuadzenError, TypeError):
 class ServerError(QuadzenError):
     """The server refused a request; ``code`` is the protocol's stable error code."""
 
-    code = 0
+    code: int = 0
     name = "server_error"
 
     def __init__(self, message: str, code: int | None = None) -> None:
@@ -59,49 +61,55 @@ class ServerError(QuadzenError):
 
 
 class MalformedRequest(ServerError):
-    code, name = 1, "malformed"
+    code, name = ErrorCode.MALFORMED, "malformed"
 
 
 class VersionMismatch(ServerError):
-    code, name = 2, "version_mismatch"
+    code, name = ErrorCode.VERSION_MISMATCH, "version_mismatch"
 
 
 class UnknownHandle(ServerError):
-    code, name = 3, "unknown_handle"
+    code, name = ErrorCode.UNKNOWN_HANDLE, "unknown_handle"
 
 
 class BadAction(ServerError, ValueError):
-    code, name = 4, "bad_action"
+    code, name = ErrorCode.BAD_ACTION, "bad_action"
 
 
 class BadScenario(ServerError, ValueError):
-    code, name = 5, "bad_scenario"
+    code, name = ErrorCode.BAD_SCENARIO, "bad_scenario"
 
 
 class PayloadTooLarge(ServerError):
-    code, name = 6, "too_large"
+    code, name = ErrorCode.TOO_LARGE, "too_large"
 
 
 class NeedsReset(ServerError):
-    code, name = 7, "needs_reset"
+    code, name = ErrorCode.NEEDS_RESET, "needs_reset"
 
 
 class LimitExceeded(ServerError):
-    code, name = 8, "limit"
+    code, name = ErrorCode.LIMIT, "limit"
 
 
 class InternalServerError(ServerError):
-    code, name = 9, "internal"
+    code, name = ErrorCode.INTERNAL, "internal"
 
 
 class BadReset(ServerError, ValueError):
-    code, name = 10, "bad_reset"
+    code, name = ErrorCode.BAD_RESET, "bad_reset"
 
 
 class ServerBusy(ServerError):
     """The server has as many requests in flight as it allows; retry shortly."""
 
-    code, name = 11, "busy"
+    code, name = ErrorCode.BUSY, "busy"
+
+
+class Forbidden(ServerError):
+    """The server's policy does not allow what was asked (e.g. a viewer sink from the network)."""
+
+    code, name = ErrorCode.FORBIDDEN, "forbidden"
 
 
 _BY_CODE: dict[int, type[ServerError]] = {
@@ -118,6 +126,7 @@ _BY_CODE: dict[int, type[ServerError]] = {
         InternalServerError,
         BadReset,
         ServerBusy,
+        Forbidden,
     )
 }
 

@@ -5,26 +5,14 @@ from __future__ import annotations
 import pytest
 
 from quadzen import errors
+from quadzen.codes import ErrorCode
 
 
-@pytest.mark.parametrize(
-    ("code", "cls"),
-    [
-        (1, errors.MalformedRequest),
-        (2, errors.VersionMismatch),
-        (3, errors.UnknownHandle),
-        (4, errors.BadAction),
-        (5, errors.BadScenario),
-        (6, errors.PayloadTooLarge),
-        (7, errors.NeedsReset),
-        (8, errors.LimitExceeded),
-        (9, errors.InternalServerError),
-        (10, errors.BadReset),
-    ],
-)
-def test_codes_map_to_exception_types(code: int, cls: type[errors.ServerError]) -> None:
-    e = errors.from_code(code, "the message")
-    assert type(e) is cls and e.code == code and str(e) == "the message"
+@pytest.mark.parametrize("code", list(ErrorCode), ids=lambda c: c.name.lower())
+def test_every_code_of_the_protocol_has_its_own_exception(code: ErrorCode) -> None:
+    e = errors.from_code(int(code), "the message")
+    assert type(e) is not errors.ServerError, f"{code!r} has no exception class"
+    assert e.code == code and e.name == code.name.lower() and str(e) == "the message"
 
 
 def test_unknown_codes_still_carry_the_message() -> None:
@@ -33,5 +21,5 @@ def test_unknown_codes_still_carry_the_message() -> None:
 
 
 def test_value_errors_are_catchable_as_value_error() -> None:
-    assert isinstance(errors.from_code(4, "x"), ValueError)
-    assert isinstance(errors.from_code(5, "x"), ValueError)
+    for code in (ErrorCode.BAD_ACTION, ErrorCode.BAD_SCENARIO, ErrorCode.BAD_RESET):
+        assert isinstance(errors.from_code(code, "x"), ValueError)

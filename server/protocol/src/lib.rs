@@ -7,16 +7,18 @@
 //! Decoding enforces [`MAX_REQUEST_BYTES`].
 
 mod codec;
+mod codes;
 mod error;
 mod keys;
 mod messages;
 
 pub use codec::{DecodeError, MAX_REQUEST_BYTES, decode, decode_request, encode};
-pub use error::{ErrorCode, ErrorReply, MAX_ERROR_MESSAGE_BYTES, truncate};
+pub use codes::{Autoreset, Camera, Crash, ErrorCode};
+pub use error::{ErrorReply, MAX_ERROR_MESSAGE_BYTES, truncate};
 pub use keys::{Operation, client_token_key, clients_key, operation_key, server_token_key, valid_server_id};
 pub use messages::{
-    BatchReply, BatchReplyRef, CloseReply, CloseRequest, Hello, HelloReply, MakeReply, MakeRequest, RenderReply,
-    RenderReplyRef, RenderRequest, ResetRequest, SpaceSpec, StepRequest,
+    BatchReply, CloseReply, CloseRequest, Hello, HelloReply, MakeReply, MakeRequest, RenderReply, RenderRequest,
+    ResetRequest, SpaceSpec, StepRequest,
 };
 
 /// The protocol version. Every request carries it first; the server refuses other versions.

@@ -1,6 +1,8 @@
 //! Requests and replies. Field order is the wire order; do not reorder without bumping
 //! `PROTOCOL_VERSION`. Every request starts with `version`.
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 
 /// `hello` request.
@@ -48,7 +50,7 @@ pub struct MakeRequest {
     pub num_envs: u32,
     /// Env i's episode stream starts from `seed + i`.
     pub seed: u64,
-    /// 0 next-step, 1 same-step, 2 disabled.
+    /// An [`Autoreset`](crate::Autoreset) code.
     pub autoreset: u8,
     /// Where the server logs the viewed envs for rerun: empty (no viewing), `spawn`,
     /// `connect`, `connect=URL` or `save=PATH.rrd` (a path on the server's machine).
@@ -101,7 +103,7 @@ pub struct MakeReply {
     pub scenario_name: String,
     /// `residual`, `ctbr` or `none`.
     pub action_mode: String,
-    /// The autoreset mode, as requested.
+    /// The [`Autoreset`](crate::Autoreset) code, as requested.
     pub autoreset: u8,
     /// Empty, or why the requested viewer is not receiving (the envs run regardless).
     pub viewer_status: String,
@@ -131,40 +133,42 @@ pub struct StepRequest {
     pub actions: Vec<f32>,
 }
 
-/// `reset` and `step` reply: every array has one row per env.
+/// `reset` and `step` reply: every array has one row per env. The server encodes it over
+/// borrowed arrays (`Cow::Borrowed`), so a reply is written without copying them first;
+/// decoding gives owned ones.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct BatchReply {
+pub struct BatchReply<'a> {
     /// Number of envs N.
     pub num_envs: u32,
     /// Observation length D.
     pub obs_len: u32,
     /// N x D observations.
-    pub obs: Vec<f32>,
+    pub obs: Cow<'a, [f32]>,
     /// N rewards (0 on reset).
-    pub reward: Vec<f32>,
+    pub reward: Cow<'a, [f32]>,
     /// N flags: crashed.
-    pub terminated: Vec<u8>,
+    pub terminated: Cow<'a, [u8]>,
     /// N flags: reached the scenario's end.
-    pub truncated: Vec<u8>,
+    pub truncated: Cow<'a, [u8]>,
     /// N simulated times, s.
-    pub t: Vec<f32>,
+    pub t: Cow<'a, [f32]>,
     /// N true position errors |E_p|, m.
-    pub e_p: Vec<f32>,
-    /// N crash codes: 0 none, 1 ground, 2 box, 3 position error, 4 diverged.
-    pub crash: Vec<u8>,
+    pub e_p: Cow<'a, [f32]>,
+    /// N [`Crash`](crate::Crash) codes.
+    pub crash: Cow<'a, [u8]>,
     /// N x P privileged truth (`MakeReply::privileged_names`).
-    pub privileged: Vec<f32>,
+    pub privileged: Cow<'a, [f32]>,
     /// N x 4 rate commands applied in the step: c_cmd (m/s^2), w_des x, y, z (rad/s), after
     /// the action mapping, in every action mode. Zero where the env was reset without a step;
     /// in same-step autoreset an ending env's row is the ending step's command.
-    pub command: Vec<f32>,
+    pub command: Cow<'a, [f32]>,
     /// N x D last observations of episodes that ended this step, in same-step autoreset;
     /// empty in the other modes.
-    pub final_obs: Vec<f32>,
+    pub final_obs: Cow<'a, [f32]>,
     /// N flags: `final_obs` row is valid (same-step autoreset; empty otherwise).
-    pub final_mask: Vec<u8>,
+    pub final_mask: Cow<'a, [u8]>,
     /// N flags: the env was reset by this request.
-    pub reset_mask: Vec<u8>,
+    pub reset_mask: Cow<'a, [u8]>,
 }
 
 /// `close` request.
@@ -196,70 +200,25 @@ pub struct RenderRequest {
     pub width: u32,
     /// Frame height, pixels.
     pub height: u32,
-    /// 0 chase camera, 1 fixed camera framing the whole reference.
+    /// A [`Camera`](crate::Camera) code.
     pub camera: u8,
 }
 
-/// `render` reply: an RGB frame.
+/// `render` reply: an RGB frame. The server encodes it over the borrowed frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct RenderReply {
+pub struct RenderReply<'a> {
     /// Frame width, pixels.
     pub width: u32,
     /// Frame height, pixels.
     pub height: u32,
-    /// Height x width x 3 bytes, row-major RGB.
-    pub rgb: Vec<u8>,
+    /// Height x width x 3 bytes, row-major RGB. Written as bytes (a u64 length, then the
+    /// bytes: the same encoding as a sequence) in one write, not one call per byte: a frame
+    /// is most of a megabyte.
+    #[serde(serialize_with = "serde_bytes::serialize", deserialize_with = "owned_bytes")]
+    pub rgb: Cow<'a, [u8]>,
 }
 
-/// [`RenderReply`] over a borrowed frame, for encoding without copying it. Encodes to exactly
-/// the same bytes.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct RenderReplyRef<'a> {
-    /// See [`RenderReply::width`].
-    pub width: u32,
-    /// See [`RenderReply::height`].
-    pub height: u32,
-    /// See [`RenderReply::rgb`].
-    #[serde(serialize_with = "as_bytes")]
-    pub rgb: &'a [u8],
-}
-
-/// A byte slice in one write rather than one call per byte (the same bytes in bincode: a u64
-/// length, then the bytes); a frame is most of a megabyte.
-fn as_bytes<S: serde::Serializer>(bytes: &&[u8], s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_bytes(bytes)
-}
-
-/// [`BatchReply`] over borrowed arrays, for encoding without copying them first. Encodes to
-/// exactly the same bytes.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct BatchReplyRef<'a> {
-    /// See [`BatchReply::num_envs`].
-    pub num_envs: u32,
-    /// See [`BatchReply::obs_len`].
-    pub obs_len: u32,
-    /// See [`BatchReply::obs`].
-    pub obs: &'a [f32],
-    /// See [`BatchReply::reward`].
-    pub reward: &'a [f32],
-    /// See [`BatchReply::terminated`].
-    pub terminated: &'a [u8],
-    /// See [`BatchReply::truncated`].
-    pub truncated: &'a [u8],
-    /// See [`BatchReply::t`].
-    pub t: &'a [f32],
-    /// See [`BatchReply::e_p`].
-    pub e_p: &'a [f32],
-    /// See [`BatchReply::crash`].
-    pub crash: &'a [u8],
-    /// See [`BatchReply::privileged`].
-    pub privileged: &'a [f32],
-    /// See [`BatchReply::command`].
-    pub command: &'a [f32],
-    /// See [`BatchReply::final_obs`].
-    pub final_obs: &'a [f32],
-    /// See [`BatchReply::final_mask`].
-    pub final_mask: &'a [u8],
-    /// See [`BatchReply::reset_mask`].
-    pub reset_mask: &'a [u8],
+/// Bytes decoded into an owned buffer, so that a decoded reply outlives its payload.
+fn owned_bytes<'de, 'a, D: serde::Deserializer<'de>>(d: D) -> Result<Cow<'a, [u8]>, D::Error> {
+    serde_bytes::ByteBuf::deserialize(d).map(|b| Cow::Owned(b.into_vec()))
 }

@@ -1,5 +1,7 @@
 //! The codec: round trips, the version check, the size limit, and hostile bytes.
 
+use std::borrow::Cow;
+
 use proptest::prelude::*;
 use quadzen_protocol::*;
 
@@ -66,40 +68,22 @@ proptest! {
 }
 
 #[test]
-fn borrowed_batch_reply_encodes_like_the_owned_one() {
-    let owned = BatchReply {
+fn a_reply_over_borrowed_arrays_decodes_to_the_same_values() {
+    let obs = [1.0, 2.0];
+    let command = [9.81, 0.25, -0.5, 0.125];
+    let borrowed = BatchReply {
         num_envs: 1,
         obs_len: 2,
-        obs: vec![1.0, 2.0],
-        reward: vec![-1.0],
-        terminated: vec![0],
-        truncated: vec![1],
-        t: vec![0.5],
-        e_p: vec![0.25],
-        crash: vec![0],
-        privileged: vec![0.61],
-        command: vec![9.81, 0.25, -0.5, 0.125],
-        final_obs: vec![0.0, 0.0],
-        final_mask: vec![0],
-        reset_mask: vec![1],
+        obs: Cow::Borrowed(&obs),
+        reward: Cow::Borrowed(&[-1.0]),
+        terminated: Cow::Borrowed(&[0]),
+        truncated: Cow::Borrowed(&[1]),
+        command: Cow::Borrowed(&command),
+        ..BatchReply::default()
     };
-    let borrowed = BatchReplyRef {
-        num_envs: owned.num_envs,
-        obs_len: owned.obs_len,
-        obs: &owned.obs,
-        reward: &owned.reward,
-        terminated: &owned.terminated,
-        truncated: &owned.truncated,
-        t: &owned.t,
-        e_p: &owned.e_p,
-        crash: &owned.crash,
-        privileged: &owned.privileged,
-        command: &owned.command,
-        final_obs: &owned.final_obs,
-        final_mask: &owned.final_mask,
-        reset_mask: &owned.reset_mask,
-    };
-    assert_eq!(encode(&owned), encode(&borrowed));
+    let back: BatchReply = decode(&encode(&borrowed)).expect("decodes");
+    assert!(matches!(back.obs, Cow::Owned(_)), "a decoded reply owns its arrays");
+    assert_eq!(back, borrowed);
 }
 
 #[test]

@@ -1,27 +1,24 @@
-//! Writes one sample of every message to `tests/vectors/` as `<name>.bin` (the encoding) and
+//! One sample of every message in `tests/vectors/`, as `<name>.bin` (the encoding) and
 //! `<name>.json` (the field values). The Python client's tests decode the `.bin` files and
-//! compare field by field with the `.json`, and encode requests and compare bytes, so the Rust
-//! and Python sides of the wire cannot drift apart. JSON writes non-finite floats as null.
+//! compare field by field with the `.json`, and encode requests and compare bytes; this test
+//! fails when the Rust encoding no longer matches the committed files. So neither side of the
+//! wire can drift unnoticed. JSON writes non-finite floats as null.
 
-use std::path::PathBuf;
+mod common;
+
+use std::borrow::Cow;
 
 use quadzen_protocol::*;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-fn vectors_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/vectors")
-}
-
 fn write<T: Serialize + DeserializeOwned + PartialEq + std::fmt::Debug>(name: &str, msg: &T) {
     let bytes = encode(msg);
     let back: T = decode(&bytes).expect("round trip");
     assert_eq!(&back, msg, "{name} round-trips");
-    let dir = vectors_dir();
-    std::fs::create_dir_all(&dir).expect("vectors dir");
-    std::fs::write(dir.join(format!("{name}.bin")), &bytes).expect("write bin");
-    let json = serde_json::to_string_pretty(msg).expect("json");
-    std::fs::write(dir.join(format!("{name}.json")), json + "\n").expect("write json");
+    common::check_committed(&format!("tests/vectors/{name}.bin"), &bytes);
+    let json = serde_json::to_string_pretty(msg).expect("json") + "\n";
+    common::check_committed(&format!("tests/vectors/{name}.json"), json.as_bytes());
 }
 
 /// A handle whose 16 bytes all differ, so a byte-order slip cannot pass.
@@ -62,7 +59,7 @@ fn golden_vectors_of_every_message() {
             overrides_json: r#"{"plant":{"latency":0.02}}"#.into(),
             num_envs: 3,
             seed: 12345678901234,
-            autoreset: 1,
+            autoreset: Autoreset::SameStep.code(),
             viewer: "save=flight.rrd".into(),
             view_envs: vec![0, 2],
             view_run: "drag-aware".into(),
@@ -81,7 +78,7 @@ fn golden_vectors_of_every_message() {
             max_episode_steps: 1100,
             scenario_name: "circle".into(),
             action_mode: "residual".into(),
-            autoreset: 0,
+            autoreset: Autoreset::NextStep.code(),
             viewer_status: String::new(),
         },
     );
@@ -102,28 +99,36 @@ fn golden_vectors_of_every_message() {
         &BatchReply {
             num_envs: 2,
             obs_len: 3,
-            obs: vec![0.1, -0.2, 0.3, 1.5, 2.5, -3.5],
-            reward: vec![-0.5, -1.25],
-            terminated: vec![0, 1],
-            truncated: vec![1, 0],
-            t: vec![0.018, 0.036],
-            e_p: vec![0.01, 0.02],
-            crash: vec![0, 3],
-            privileged: vec![0.61, 0.468, 0.61, 0.5],
-            command: vec![9.81, 0.25, -0.5, 0.125, 0.0, 0.0, 0.0, 0.0],
-            final_obs: vec![0.0, 0.0, 0.0, 9.0, 8.0, 7.0],
-            final_mask: vec![0, 1],
-            reset_mask: vec![0, 1],
+            obs: Cow::Owned(vec![0.1, -0.2, 0.3, 1.5, 2.5, -3.5]),
+            reward: Cow::Owned(vec![-0.5, -1.25]),
+            terminated: Cow::Owned(vec![0, 1]),
+            truncated: Cow::Owned(vec![1, 0]),
+            t: Cow::Owned(vec![0.018, 0.036]),
+            e_p: Cow::Owned(vec![0.01, 0.02]),
+            crash: Cow::Owned(vec![Crash::None.code(), Crash::PositionError.code()]),
+            privileged: Cow::Owned(vec![0.61, 0.468, 0.61, 0.5]),
+            command: Cow::Owned(vec![9.81, 0.25, -0.5, 0.125, 0.0, 0.0, 0.0, 0.0]),
+            final_obs: Cow::Owned(vec![0.0, 0.0, 0.0, 9.0, 8.0, 7.0]),
+            final_mask: Cow::Owned(vec![0, 1]),
+            reset_mask: Cow::Owned(vec![0, 1]),
         },
     );
     write(
         "render_request",
-        &RenderRequest { version: PROTOCOL_VERSION, handle: HANDLE, env: 2, width: 480, height: 360, camera: 1 },
+        &RenderRequest {
+            version: PROTOCOL_VERSION,
+            handle: HANDLE,
+            env: 2,
+            width: 480,
+            height: 360,
+            camera: Camera::Fixed.code(),
+        },
     );
     // A 3 x 2 frame whose bytes all differ, so a row/column or channel slip cannot pass.
-    let frame = RenderReply { width: 3, height: 2, rgb: (0..18).map(|i| i * 13 + 1).collect() };
+    let pixels: Vec<u8> = (0..18).map(|i| i * 13 + 1).collect();
+    let frame = RenderReply { width: 3, height: 2, rgb: Cow::Owned(pixels.clone()) };
     write("render_reply", &frame);
-    let by_ref = RenderReplyRef { width: frame.width, height: frame.height, rgb: &frame.rgb };
+    let by_ref = RenderReply { rgb: Cow::Borrowed(&pixels), ..frame.clone() };
     assert_eq!(encode(&by_ref), encode(&frame), "the borrowed frame encodes to the same bytes");
     write("close_request", &CloseRequest { version: PROTOCOL_VERSION, handle: HANDLE });
     write("close_reply", &CloseReply { closed: 1 });

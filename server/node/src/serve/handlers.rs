@@ -1,11 +1,12 @@
 //! One function per operation: request bytes in, reply bytes or an `ErrorReply` out. No zenoh
 //! here, so every case is testable directly.
 
+use std::borrow::Cow;
 use std::sync::Arc;
 
 use quadzen_protocol::{
-    BatchReplyRef, CloseReply, CloseRequest, DecodeError, ErrorCode, ErrorReply, Hello, HelloReply, MakeReply,
-    MakeRequest, Operation, PROTOCOL_VERSION, RenderReplyRef, RenderRequest, ResetRequest, SpaceSpec, StepRequest,
+    Autoreset, BatchReply, CloseReply, CloseRequest, DecodeError, ErrorCode, ErrorReply, Hello, HelloReply, MakeReply,
+    MakeRequest, Operation, PROTOCOL_VERSION, RenderReply, RenderRequest, ResetRequest, SpaceSpec, StepRequest,
     decode_request, encode, truncate,
 };
 use quadzen_sim::Scenario;
@@ -148,14 +149,14 @@ impl Server {
                 ));
             }
         }
-        let autoreset = match req.autoreset {
-            0 => AutoresetMode::NextStep,
-            1 => AutoresetMode::SameStep,
-            2 => AutoresetMode::Disabled,
-            x => {
+        let autoreset = match Autoreset::from_code(req.autoreset) {
+            Some(Autoreset::NextStep) => AutoresetMode::NextStep,
+            Some(Autoreset::SameStep) => AutoresetMode::SameStep,
+            Some(Autoreset::Disabled) => AutoresetMode::Disabled,
+            None => {
                 return Err(ErrorReply::new(
                     ErrorCode::Malformed,
-                    format!("autoreset = {x}: allowed 0 (next-step), 1 (same-step), 2 (disabled)"),
+                    format!("autoreset = {}: allowed {}", req.autoreset, Autoreset::allowed()),
                 ));
             }
         };
@@ -326,7 +327,7 @@ impl Server {
             let rgb = frames
                 .draw(batch, req.env as usize, req.width, req.height, camera)
                 .map_err(|e| ErrorReply::new(ErrorCode::Malformed, e))?;
-            Ok(encode(&RenderReplyRef { width: req.width, height: req.height, rgb }))
+            Ok(encode(&RenderReply { width: req.width, height: req.height, rgb: Cow::Borrowed(rgb) }))
         })
     }
 
@@ -342,21 +343,21 @@ fn batch_reply(batch: &TrackEnvBatch, out: &BatchOutput) -> Vec<u8> {
     let same_step = batch.autoreset() == AutoresetMode::SameStep;
     let (final_obs, final_mask): (&[f32], &[u8]) =
         if same_step { (&out.final_obs, &out.final_mask) } else { (&[], &[]) };
-    encode(&BatchReplyRef {
+    encode(&BatchReply {
         num_envs: batch.len() as u32,
         obs_len: batch.observation_len() as u32,
-        obs: &out.obs,
-        reward: &out.reward,
-        terminated: &out.terminated,
-        truncated: &out.truncated,
-        t: &out.t,
-        e_p: &out.e_p,
-        crash: &out.crash,
-        privileged: &out.privileged,
-        command: &out.command,
-        final_obs,
-        final_mask,
-        reset_mask: &out.reset_mask,
+        obs: Cow::Borrowed(&out.obs),
+        reward: Cow::Borrowed(&out.reward),
+        terminated: Cow::Borrowed(&out.terminated),
+        truncated: Cow::Borrowed(&out.truncated),
+        t: Cow::Borrowed(&out.t),
+        e_p: Cow::Borrowed(&out.e_p),
+        crash: Cow::Borrowed(&out.crash),
+        privileged: Cow::Borrowed(&out.privileged),
+        command: Cow::Borrowed(&out.command),
+        final_obs: Cow::Borrowed(final_obs),
+        final_mask: Cow::Borrowed(final_mask),
+        reset_mask: Cow::Borrowed(&out.reset_mask),
     })
 }
 

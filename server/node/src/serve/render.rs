@@ -87,11 +87,11 @@ impl Frames {
     }
 }
 
-/// The camera of a request's code: 0 chase, 1 fixed.
+/// The camera of a request's code.
 pub fn camera(code: u8) -> Result<Camera, String> {
-    match code {
-        0 => Ok(Camera::Chase),
-        1 => Ok(Camera::Fixed),
-        x => Err(format!("camera = {x}: allowed 0 (chase) or 1 (fixed)")),
+    match quadzen_protocol::Camera::from_code(code) {
+        Some(quadzen_protocol::Camera::Chase) => Ok(Camera::Chase),
+        Some(quadzen_protocol::Camera::Fixed) => Ok(Camera::Fixed),
+        None => Err(format!("camera = {code}: allowed {}", quadzen_protocol::Camera::allowed())),
     }
 }
