@@ -122,3 +122,19 @@ def test_rerun_recording_holds_every_policy_as_a_run(conn: quadzen.Connection, t
         assert rows[f"/world/circle/{run}/vehicle"] == steps, run
         assert rows[f"/plots/circle/error/{run}/norm"] >= steps, run
     assert not any("/env0/" in p for p in rows)
+
+
+def test_a_merged_recording_carries_the_servers_layout_of_every_scene(
+    conn: quadzen.Connection, tmp_path: Path
+) -> None:
+    """The layout of several scenes comes from `quadzen blueprint`, merged in last."""
+    import subprocess
+    import sys
+
+    rrd = tmp_path / "two.rrd"
+    compare(["no-drag"], ["hover", "circle"], [0], connection=conn, rerun=rrd)
+    rerun = Path(sys.executable).with_name("rerun")
+    printed = subprocess.run([rerun, "rrd", "print", "-vvv", rrd], capture_output=True, text=True, check=True)
+    # Each handle's blueprint shows its own scene; one blueprint (the merged layout) shows both.
+    blueprints = printed.stdout.split("BlueprintActivationCommand")
+    assert any("3D: hover" in b and "3D: circle" in b for b in blueprints), "no blueprint shows both scenes"

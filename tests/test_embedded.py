@@ -140,7 +140,7 @@ def test_a_server_of_another_build_is_refused_and_named(tmp_path: Path, reaper: 
 SAVES = textwrap.dedent(
     """
     import sys, gymnasium, numpy as np, quadzen
-    env = gymnasium.make("quadzen/Track-v0", scenario="hover", rerun="save:" + sys.argv[1])
+    env = gymnasium.make("quadzen/Track-v0", scenario="hover", rerun="save=" + sys.argv[1])
     env.reset(seed=0)
     env.step(np.zeros(4, np.float32))
     env.close()

@@ -271,7 +271,7 @@ def test_a_saved_recording_goes_into_the_servers_folder_and_never_overwrites(
         conn.request("make", make_payload(conn.client_id, f"save={name}"))
     # Through the env API: the client moves the file where it was asked once the env closes.
     target = tmp_path / "flight.rrd"
-    env = TrackEnv("hover", connection=conn, rerun=f"save:{target}")
+    env = TrackEnv("hover", connection=conn, rerun=f"save={target}")
     env.reset(seed=0)
     env.step(np.zeros(4, np.float32))
     env.close()
@@ -526,7 +526,7 @@ def test_the_embedded_server_logs_to_a_file_and_never_blocks_on_its_output(tmp_p
 def test_closing_viewed_handles_leaves_no_threads_behind(server: Server) -> None:
     conn = server.connect()
     try:
-        warm = TrackEnv("hover", connection=conn, rerun="save:/tmp/quadzen-warm.rrd")
+        warm = TrackEnv("hover", connection=conn, rerun="save=/tmp/quadzen-warm.rrd")
         warm.close()
         before = server.threads()
         for i in range(30):

@@ -109,7 +109,7 @@ def test_python_env_saved_to_rrd_matches_the_cli_flight(conn: quadzen.Connection
     subprocess.run(
         [str(BINARY), "fly", "--scenario", "circle", "--csv", str(log)], capture_output=True, check=True
     )
-    env = TrackEnv("circle", connection=conn, rerun=f"save:{rrd}")
+    env = TrackEnv("circle", connection=conn, rerun=f"save={rrd}")
     env.reset(seed=0)
     steps = 200
     for _ in range(steps):
@@ -155,7 +155,7 @@ def test_cli_spawn_without_a_viewer_binary_says_so_and_still_flies() -> None:
 def test_python_env_with_no_viewer_warns_and_still_steps(conn: quadzen.Connection) -> None:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        env = TrackEnv("hover", connection=conn, rerun="connect:rerun+http://127.0.0.1:9/proxy")
+        env = TrackEnv("hover", connection=conn, rerun="connect=rerun+http://127.0.0.1:9/proxy")
     assert any("no rerun viewer reachable" in str(w.message) for w in caught)
     env.reset(seed=0)
     _, _, term, _, _ = env.step(np.zeros(4, np.float32))
@@ -179,7 +179,7 @@ RERUN_CLI = Path(sys.executable).parent / "rerun"
 
 def fly_named(conn: quadzen.Connection, rrd: Path, run: str, recording_id: str, steps: int) -> None:
     envs = TrackVectorEnv(
-        2, "circle", connection=conn, rerun=f"save:{rrd}", view_run=run, recording_id=recording_id
+        2, "circle", connection=conn, rerun=f"save={rrd}", view_run=run, recording_id=recording_id
     )
     envs.reset(seed=0)
     for _ in range(steps):
@@ -211,7 +211,7 @@ def test_named_runs_of_two_handles_merge_into_one_recording(conn: quadzen.Connec
 def test_an_invalid_view_run_is_refused_naming_it(conn: quadzen.Connection, tmp_path: Path) -> None:
     rrd = tmp_path / "never.rrd"
     with pytest.raises(quadzen.MalformedRequest, match="view_run") as err:
-        TrackVectorEnv(2, "circle", connection=conn, rerun=f"save:{rrd}", view_run="a/b")
+        TrackVectorEnv(2, "circle", connection=conn, rerun=f"save={rrd}", view_run="a/b")
     assert "A-Z, a-z, 0-9" in err.value.message
     assert not rrd.exists(), "refused before the recording was opened"
     # The server still serves.

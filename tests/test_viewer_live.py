@@ -166,7 +166,7 @@ def test_records_reach_a_live_viewer_while_the_env_flies(
     env = TrackEnv(
         "circle",
         connection=conn,
-        rerun=f"connect:{grpc_viewer.url}",
+        rerun=f"connect={grpc_viewer.url}",
         view_run="live",
         recording_id=recording_id,
     )
@@ -198,7 +198,7 @@ def test_an_idle_envs_last_steps_reach_the_viewer(
     env = TrackEnv(
         "circle",
         connection=conn,
-        rerun=f"connect:{grpc_viewer.url}",
+        rerun=f"connect={grpc_viewer.url}",
         view_run="live",
         recording_id=recording_id,
     )

@@ -123,7 +123,7 @@ class Connection:
         zenoh_config: a Zenoh json5 file or a dict of nested keys (``quadzen.security`` builds
             the TLS and user/password parts).
         recordings_dir: where this server writes ``save=`` recordings, when it runs on this
-            machine: then ``rerun="save:PATH"`` moves each file to PATH when its env closes.
+            machine: then ``rerun="save=PATH"`` moves each file to PATH when its env closes.
             Set for an embedded server.
     """
 

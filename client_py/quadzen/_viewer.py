@@ -190,23 +190,30 @@ def started_viewer(port: int | None = None) -> subprocess.Popen[bytes] | None:
     return _started.get(viewer_port() if port is None else port)
 
 
+#: The kinds of ``rerun=`` sink.
+SINKS = ("spawn", "connect", "save")
+
+
 def viewer_sink(render_mode: str | None, rerun: str | None) -> str:
-    """``render_mode="human"`` streams to a local viewer, starting one; ``rerun=`` chooses:
-    ``"spawn"``, ``"connect"``, ``"connect:URL"`` or ``"save:PATH.rrd"``. Empty: no viewing."""
+    """``render_mode="human"`` streams to a local viewer, starting one; ``rerun=`` chooses, in
+    the grammar of the CLI's ``--rerun``: ``"spawn"``, ``"connect"``, ``"connect=URL"`` or
+    ``"save=PATH.rrd"``. Empty: no viewing."""
     if render_mode not in (None, "human"):
         raise ValueError(f"render_mode {render_mode!r}: quadzen supports None or 'human' (rerun)")
     if rerun is None:
         if render_mode == "human":
             return f"connect={ensure_local_viewer()}"
         return ""
-    kind, _, arg = rerun.partition(":")
+    kind, _, arg = rerun.partition("=")
     if kind == "save" and arg:
         return f"save={Path(arg).expanduser().resolve()}"
     if kind == "connect":
         return f"connect={arg}" if arg else f"connect={viewer_url()}"
     if kind == "spawn" and not arg:
         return f"connect={ensure_local_viewer()}"
-    raise ValueError(f"rerun={rerun!r}: expected 'spawn', 'connect', 'connect:URL' or 'save:PATH.rrd'")
+    old, _, rest = rerun.partition(":")
+    hint = f" (write {old}={rest!r}: sinks take `=`, as `quadzen fly --rerun` does)" if old in SINKS else ""
+    raise ValueError(f"rerun={rerun!r}: expected 'spawn', 'connect', 'connect=URL' or 'save=PATH.rrd'{hint}")
 
 
 def server_side_save(viewer: str) -> tuple[str, Path | None]:

@@ -162,8 +162,8 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
       without one. Given with ``connection``, it must match the connection's.
     - ``timeout``: seconds before a silent server raises ``ServerUnavailable``.
     - ``render_mode="human"``: the server streams the flight to a rerun viewer on this machine,
-      started if none is running (rerun-sdk 0.36.3 ships it). ``rerun="save:flight.rrd"``
-      saves instead; ``"connect:URL"`` streams to another viewer. See ``docs/viewer.md``.
+      started if none is running (rerun-sdk 0.36.3 ships it). ``rerun="save=flight.rrd"``
+      saves instead; ``"connect=URL"`` streams to another viewer. See ``docs/viewer.md``.
     - ``render_mode="rgb_array"``: ``render()`` returns a ``height x width x 3`` uint8 frame
       drawn by the server (vehicle, reference, trail, ground grid), ``camera`` ``"chase"``
       (following the vehicle) or ``"fixed"`` (framing the whole reference); for

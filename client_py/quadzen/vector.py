@@ -49,7 +49,7 @@ class TrackVectorEnv(
     anyway, while torchrl's ``GymWrapper`` warns once that the array is not writable and reads it
     correctly).
 
-    Viewing: ``render_mode="human"`` or ``rerun="save:PATH.rrd"`` as for the single env; the
+    Viewing: ``render_mode="human"`` or ``rerun="save=PATH.rrd"`` as for the single env; the
     server logs the envs in ``render_envs`` (the first by default) as runs ``env<i>``.
     ``view_run="ppo"`` names them instead: ``ppo`` for one viewed env, ``ppo-env<i>`` for
     several (1 to 64 of ``[A-Za-z0-9_.-]``). ``recording_id`` logs under that rerun recording

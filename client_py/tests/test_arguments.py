@@ -423,3 +423,25 @@ def test_argument_errors_are_quadzen_errors_and_builtin_ones(conn: FakeConnectio
         track_env(conn, seed="0")
     assert isinstance(value_err.value, QuadzenError) and isinstance(value_err.value, ValueError)
     assert isinstance(type_err.value, QuadzenError) and isinstance(type_err.value, TypeError)
+
+
+@pytest.mark.parametrize(
+    ("rerun", "sink"),
+    [
+        ("save=out/f.rrd", "save="),
+        ("connect=rerun+http://10.0.0.2:9876/proxy", "connect=rerun+http://10.0.0.2"),
+    ],
+)
+def test_viewer_sinks_take_the_cli_grammar(rerun: str, sink: str) -> None:
+    from quadzen import _viewer
+
+    assert _viewer.viewer_sink(None, rerun).startswith(sink)
+
+
+@pytest.mark.parametrize("rerun", ["save:f.rrd", "connect:rerun+http://127.0.0.1:9876/proxy"])
+def test_the_old_colon_grammar_is_refused_with_the_spelling_to_use(rerun: str) -> None:
+    from quadzen import _viewer
+
+    kind = rerun.split(":")[0]
+    with pytest.raises(ValueError, match=f"write {kind}="):
+        _viewer.viewer_sink(None, rerun)

@@ -12,40 +12,24 @@ import tempfile
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import IO
 
+from quadzen._embedded import find_server_binary
 from quadzen.compare.policies import PolicyError
 
-# The server's rerun application id: a blueprint applies to the recordings of its application.
-APPLICATION_ID = "quadzen serve"
 
-
-def _blueprint(scenes: Sequence[str]) -> Any:
-    """The server's default layout (server/node/src/viz/blueprint.rs), for several scenes."""
-    import rerun.blueprint as rrb
-
-    def plots(s: str) -> Any:
-        return rrb.Horizontal(
-            rrb.TimeSeriesView(name=f"|E_p| and per-axis error: {s}", origin=f"plots/{s}/error"),
-            rrb.Tabs(
-                rrb.TimeSeriesView(name="c_cmd vs c", origin=f"plots/{s}/thrust"),
-                rrb.TimeSeriesView(name="w_des vs w", origin=f"plots/{s}/rates"),
-                rrb.TimeSeriesView(name="rotor thrusts", origin=f"plots/{s}/rotors"),
-                rrb.TimeSeriesView(name="reward", origin=f"plots/{s}/reward"),
-            ),
-        )
-
-    views = rrb.Horizontal(*(rrb.Spatial3DView(name=f"3D: {s}", origin=f"world/{s}") for s in scenes))
-    bottom = plots(scenes[0]) if len(scenes) == 1 else rrb.Tabs(*(plots(s) for s in scenes))
-    return rrb.Blueprint(rrb.Vertical(views, bottom, row_shares=[3.0, 2.0]))
-
-
-def _rerun_binary() -> str:
-    beside = Path(sys.executable).with_name("rerun")
-    found = str(beside) if beside.is_file() else shutil.which("rerun")
+def _binary(name: str, hint: str) -> str:
+    beside = Path(sys.executable).with_name(name)
+    found = str(beside) if beside.is_file() else shutil.which(name)
     if found is None:
-        raise PolicyError("saving a comparison to .rrd needs the rerun binary: pip install rerun-sdk==0.36.3")
+        raise PolicyError(f"saving a comparison to .rrd needs the {name} binary: {hint}")
     return found
+
+
+def _run(argv: list[str], what: str, stdout: IO[bytes] | None = None) -> None:
+    done = subprocess.run(argv, stdout=stdout, stderr=subprocess.PIPE, check=False)
+    if done.returncode != 0:
+        raise PolicyError(f"{what} failed: {done.stderr.decode(errors='replace').strip()}")
 
 
 class Recording:
@@ -67,16 +51,18 @@ class Recording:
         return part
 
     def _layout(self, scenes: Sequence[str]) -> Path:
-        """A file that activates the all-scenes blueprint; merged last, so that it wins over
-        the one-scene blueprint each handle sent."""
-        import rerun as rr
-
+        """A file that activates the all-scenes blueprint, written by the server binary (the
+        layout is the server's knowledge); merged last, so that it wins over the one-scene
+        blueprint each handle sent."""
         path = Path(self._dir.name) / "layout.rrd"
-        rec = rr.RecordingStream(APPLICATION_ID, recording_id=self.recording_id)
-        rec.save(path)
-        rec.send_blueprint(_blueprint(scenes), make_active=True, make_default=True)
-        rec.flush()
-        rec.disconnect()
+        server = find_server_binary()
+        if server is None:
+            raise PolicyError("the layout of a merged recording comes from the quadzen binary; none found")
+        scene_args = [a for s in scenes for a in ("--scene", s)]
+        _run(
+            [server, "blueprint", *scene_args, "--out", str(path), "--recording-id", self.recording_id],
+            "quadzen blueprint",
+        )
         return path
 
     def finish(self, scenes: Sequence[str]) -> None:
@@ -85,13 +71,7 @@ class Recording:
             raise PolicyError("the server saved no recording (see the UserWarning above)")
         parts.append(self._layout(scenes))
         self.path.parent.mkdir(parents=True, exist_ok=True)
+        rerun = _binary("rerun", "pip install rerun-sdk==0.36.3")
         with self.path.open("wb") as out:
-            done = subprocess.run(
-                [_rerun_binary(), "rrd", "merge", *map(str, parts)],
-                stdout=out,
-                stderr=subprocess.PIPE,
-                check=False,
-            )
-        if done.returncode != 0:
-            raise PolicyError(f"rerun rrd merge failed: {done.stderr.decode(errors='replace').strip()}")
+            _run([rerun, "rrd", "merge", *map(str, parts)], "rerun rrd merge", stdout=out)
         self._dir.cleanup()

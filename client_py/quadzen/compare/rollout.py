@@ -73,7 +73,7 @@ def fly(
         action_mode=policy.action_mode,
         autoreset_mode=AutoresetMode.NEXT_STEP,
         connection=connection,
-        rerun=None if recording is None else f"save:{recording.part(policy.name, scenario)}",
+        rerun=None if recording is None else f"save={recording.part(policy.name, scenario)}",
         view_run=None if recording is None else policy.name,
         recording_id=None if recording is None else recording.recording_id,
     )

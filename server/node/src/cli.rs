@@ -32,6 +32,9 @@ pub enum Command {
     /// Answer queries with their own payload (the benchmark's round-trip floor).
     #[command(hide = true)]
     Echo(crate::echo::EchoArgs),
+    /// Write the default rerun layout of some scenes to an .rrd file (for merging
+    /// recordings).
+    Blueprint(crate::blueprint::BlueprintArgs),
     /// List the built-in scenarios.
     Scenarios,
 }

@@ -16,7 +16,7 @@ pub struct EchoArgs {
     pub key: String,
 }
 
-pub fn run(args: &EchoArgs) -> Result<()> {
+pub fn exec(args: &EchoArgs) -> Result<()> {
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting the async runtime")?;
     rt.block_on(async {
         let session = zenoh::open(args.zenoh.config()?).await.map_err(|e| anyhow!("opening Zenoh: {e}"))?;

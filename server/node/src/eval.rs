@@ -23,7 +23,7 @@ struct Row {
     bins: SpeedBins,
 }
 
-pub fn run(args: &EvalArgs) -> Result<()> {
+pub fn exec(args: &EvalArgs) -> Result<()> {
     let names = if args.scenario.is_empty() {
         vec!["circle".to_string(), "lemniscate".to_string()]
     } else {

@@ -13,7 +13,7 @@ use crate::csv_log;
 use crate::scenarios;
 use crate::viz;
 
-pub fn run(args: &FlyArgs) -> Result<()> {
+pub fn exec(args: &FlyArgs) -> Result<()> {
     let mut scenario = scenarios::load(&args.scenario)?;
     if args.controller.is_some() || args.drag.is_some() {
         let variant = args.controller.map_or(ControllerVariant::DragAware, Into::into);

@@ -78,7 +78,7 @@ fn parse_numbers(s: &str) -> Result<Numbers, String> {
         .map(Numbers)
 }
 
-pub fn run(args: &IdentifyArgs) -> Result<()> {
+pub fn exec(args: &IdentifyArgs) -> Result<()> {
     let scenario = scenarios::load(&args.scenario)?;
     let mut config = IdentifyConfig::new(scenario).with_params(args.params.0.clone());
     if let Some(Numbers(v)) = &args.start {

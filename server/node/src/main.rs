@@ -1,5 +1,7 @@
-//! `quadzen`: fly scenarios, reproduce the paper's Table I.
+//! `quadzen`: fly scenarios, reproduce the paper's Table I, identify drag, serve envs.
+//! Each subcommand's module has an `exec` taking its parsed arguments.
 
+mod blueprint;
 mod cli;
 mod csv_log;
 mod echo;
@@ -18,11 +20,12 @@ fn main() -> ExitCode {
     let cli = cli::Cli::parse();
     init_logging();
     let result = match cli.command {
-        cli::Command::Fly(args) => fly::run(&args),
-        cli::Command::Eval(args) => eval::run(&args),
-        cli::Command::Identify(args) => identify::run(&args),
-        cli::Command::Serve(args) => serve::run(&args),
-        cli::Command::Echo(args) => echo::run(&args),
+        cli::Command::Fly(args) => fly::exec(&args),
+        cli::Command::Eval(args) => eval::exec(&args),
+        cli::Command::Identify(args) => identify::exec(&args),
+        cli::Command::Serve(args) => serve::exec(&args),
+        cli::Command::Echo(args) => echo::exec(&args),
+        cli::Command::Blueprint(args) => blueprint::exec(&args),
         cli::Command::Scenarios => {
             for (name, _) in scenarios::BUILTIN {
                 println!("{name}");

@@ -1,4 +1,9 @@
 //! Key expressions: everything lives under `quadzen/v1/<server-id>/`.
+//!
+//! `v1` versions the key layout, not the messages, and stays while the layout does (it has
+//! not changed since protocol 1). Each message carries [`PROTOCOL_VERSION`](crate::PROTOCOL_VERSION)
+//! itself, so a client of another protocol version still reaches the server's `hello` and is
+//! told of the mismatch by name; were the version in the key, it would hear nothing at all.
 
 /// The operations, one queryable key each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -69,7 +69,7 @@ pub struct ServeArgs {
     pub exit_when_idle: Option<u64>,
 }
 
-pub fn run(args: &ServeArgs) -> Result<()> {
+pub fn exec(args: &ServeArgs) -> Result<()> {
     if !valid_server_id(&args.id) {
         bail!("--id {:?}: expected 1 to 64 of A-Z, a-z, 0-9, `_`, `.`, `-` (and not `servers`)", args.id);
     }

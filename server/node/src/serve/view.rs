@@ -83,7 +83,7 @@ pub fn open(req: &ViewRequest<'_>, scenario: &Scenario, num_envs: usize) -> Resu
         anyhow::bail!("view_envs: env {bad} does not exist in a handle of {num_envs} envs");
     }
     let recording_id = (!req.recording_id.is_empty()).then_some(req.recording_id);
-    let Some(rec) = viz::open(req.sink, "quadzen serve", recording_id)? else {
+    let Some(rec) = viz::open(req.sink, viz::SERVE_APPLICATION, recording_id)? else {
         return Ok((Vec::new(), format!("no rerun viewer reachable for `{spec}`; the envs run without viewing")));
     };
     let scene = scenario.name.clone();

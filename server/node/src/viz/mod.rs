@@ -8,5 +8,9 @@ mod sink;
 mod vehicle_model;
 
 pub use blueprint::send as send_blueprint;
+
+/// The rerun application of the server's recordings (`quadzen fly` and `eval` log under their
+/// own).
+pub const SERVE_APPLICATION: &str = "quadzen serve";
 pub use flight_logger::{FlightLogger, color_for, log_scene, name_slot};
 pub use sink::{Sink, open};
