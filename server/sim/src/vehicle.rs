@@ -2,7 +2,7 @@
 //!
 //! The default is the paper's racer (P §VII-A): 610 g, thrust-to-weight 4, six-inch stiff
 //! propellers, a frame wider than long. Where the paper gives no number, the value comes from
-//! the sources in `implementation-notes.md` §2, as each field says; `docs/plant.md` lists them.
+//! published values of nearby vehicles, as each field says (`docs/plant.md`, Vehicle).
 
 use serde::{Deserialize, Serialize};
 
@@ -17,8 +17,8 @@ pub struct VehicleParams {
     /// Mass, kg. Paper: 0.61.
     pub mass: f64,
     /// Principal moments of inertia (J_xx, J_yy, J_zz), kg m^2. About a third of the
-    /// Hummingbird's diag(0.007, 0.007, 0.012) (notes §2), with roll above pitch because the
-    /// frame is wider than long.
+    /// Hummingbird's diag(0.007, 0.007, 0.012) (docs/plant.md, Vehicle), with roll above pitch
+    /// because the frame is wider than long.
     pub inertia: [f64; 3],
     /// Half the distance between the front and rear rotors (along x_B), m.
     pub arm_x: f64,
@@ -29,14 +29,15 @@ pub struct VehicleParams {
     pub thrust_to_weight: f64,
     /// Lowest thrust one rotor can hold while armed, N.
     pub rotor_thrust_min: f64,
-    /// Rotor yaw moment per newton of thrust, m. Hummingbird value 0.016 (notes §2).
+    /// Rotor yaw moment per newton of thrust, m. Hummingbird value 0.016 (docs/plant.md, Vehicle).
     pub yaw_moment_ratio: f64,
     /// Rotor thrust coefficient k_f in f = k_f Omega^2, N/(rad/s)^2; sets rotor speeds for the
     /// gyroscopic torque and the rotor-speed-dependent drag.
     pub thrust_coefficient: f64,
     /// Rotor and propeller inertia about its axis, kg m^2 (gyroscopic torque tau_g, P (4)).
     pub rotor_inertia: f64,
-    /// First-order motor time constant, s. Same group's agile stack default 0.033 (notes §2).
+    /// First-order motor time constant, s. Same group's agile stack default 0.033
+    /// (docs/plant.md, Vehicle).
     pub motor_time_constant: f64,
 }
 

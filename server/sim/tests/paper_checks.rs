@@ -1,9 +1,9 @@
-//! The checks of `implementation-notes.md` §7, against the paper (Faessler, Franchi,
-//! Scaramuzza, RA-L 2018) and its technical report: TR (34)–(108) for the reference inputs and
-//! TR §4 for the special cases.
+//! The verification checks of `docs/checks.md` (what each asserts and the bug it would catch),
+//! against the paper (Faessler, Franchi, Scaramuzza, RA-L 2018) and its technical report:
+//! TR (34)–(108) for the reference inputs and TR §4 for the special cases.
 //!
-//! Check 6 (mixer round trip) lives in `src/plant/mixer.rs`, and the finite-difference checks
-//! of the trajectory derivatives live in the trajectory module; neither is repeated here.
+//! The mixer checks live in `src/plant/mixer.rs`, and the finite-difference checks of the
+//! trajectory derivatives live in the trajectory module; neither is repeated here.
 //!
 //! Tolerances are stated where they are used. Identities that hold exactly in the algebra are
 //! checked at 1e-12 relative where a few operations separate the two sides, and at 1e-9 where
@@ -153,7 +153,8 @@ fn random_polynomial(seed: u64) -> Polynomial {
 /// Polynomial trajectories whose states are away from hover: inverted flight (z_W . alpha < 0,
 /// TR §4) and a state where alpha and beta point opposite ways (a + g z_W = -k v with
 /// d_y < k < d_x, here a fast descent). There TR (34)–(35) give y_C . y_B < 0, where the signed
-/// coefficient C_3 = y_C . y_B and the norm ||y_C x z_B|| of TR (76) differ (notes §3).
+/// coefficient C_3 = y_C . y_B and the norm ||y_C x z_B|| of TR (76) differ
+/// (docs/reference-choices.md, Coefficient C_3).
 fn special_polynomials() -> Vec<(&'static str, Polynomial)> {
     let mut rng = SplitMix(99);
     let inverted = Polynomial {
@@ -351,14 +352,14 @@ fn assert_rotation(r: &Mat3, q: &Quat, what: &str) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Check 1: D = 0 reduces the drag path to the nominal one.
+// docs/checks.md, Zero drag reduces to the nominal rates.
 // ---------------------------------------------------------------------------------------------
 
 /// With D = 0, TR (66)–(67) reduce to the drag-free body rates w_x = -y_B . j / c and
 /// w_y = x_B . j / c (Mellinger–Kumar, corrected), and TR (68) to w_z from TR (62) with
 /// ||y_C x z_B|| = |y_C . y_B|. Also the thrust is then c = |a + g z_W| along z_B.
 #[test]
-fn check1_zero_drag_reduces_to_nominal_rates() {
+fn zero_drag_reduces_to_nominal_rates() {
     let mut flats: Vec<(String, FlatOutput)> = Vec::new();
     for (name, reference) in [
         ("circle 4 m/s", circle(4.0)),
@@ -402,17 +403,18 @@ fn check1_zero_drag_reduces_to_nominal_rates() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Check 2: steady flight at 5 m/s.
+// docs/checks.md, Steady level flight.
 // ---------------------------------------------------------------------------------------------
 
-/// v = (5, 0, 0), a = j = s = 0, psi = 0 with the circle-identified D and k_h (notes §7.2).
+/// v = (5, 0, 0), a = j = s = 0, psi = 0 with the circle-identified D and k_h.
 ///
 /// Exactly: x_B is along (g, 0, -d_x v), so tan(tilt) = d_x v / g; y_B = y_W; c = g cos(tilt)
 /// (d_z = 0); and the crate's k_h term uses v_h = v . (x_B + y_B) = v cos(tilt) (P (5), plant
-/// and controller alike), so c_cmd = c - k_h v^2 cos^2(tilt) = 9.2444. The notes' 9.23 is
-/// c - k_h v^2, the world-horizontal-speed convention of the paper's public code (notes §1).
+/// and controller alike), so c_cmd = c - k_h v^2 cos^2(tilt) = 9.2444. 9.23 would be
+/// c - k_h v^2, the world-horizontal-speed convention of the paper's public code
+/// (docs/reference-choices.md, Speed in the thrust model).
 #[test]
-fn check2_steady_flight_at_5_mps() {
+fn steady_flight_at_5_mps() {
     let d = DragCoefficients::CIRCLE_ID;
     assert_eq!((d.dx, d.dy, d.dz, d.kh), (0.544, 0.386, 0.0, 0.009));
     let speed = 5.0;
@@ -443,17 +445,17 @@ fn check2_steady_flight_at_5_mps() {
     assert_eq!(r.w_body, Vec3::zeros(), "w");
     assert_eq!(r.w_dot_body, Vec3::zeros(), "w_dot");
 
-    // The notes' rounded numbers, each within half a unit of its last digit.
+    // The rounded numbers of docs/checks.md, each within half a unit of its last digit.
     assert!((z_b.x / z_b.z - 0.277).abs() <= 0.0005, "tan(tilt) = {}", z_b.x / z_b.z);
     assert!((r.c - 9.45).abs() <= 0.005, "c = {}", r.c);
-    // c_cmd: 9.2444 here; the notes' 9.23 = c - k_h |v|^2 belongs to the other convention.
+    // c_cmd: 9.2444 here; 9.23 = c - k_h |v|^2 belongs to the public code's convention.
     assert!((r.c_cmd - 9.244).abs() <= 0.0005, "c_cmd = {}", r.c_cmd);
     assert!(((r.c - d.kh * speed * speed) - 9.23).abs() <= 0.005);
     assert!((r.c_cmd - 9.23).abs() > 0.01, "k_h term should use v . (x_B + y_B), P (5)");
 }
 
 // ---------------------------------------------------------------------------------------------
-// Check 3: finite differences of the reference inputs along trajectories.
+// docs/checks.md, Finite differences (of the reference inputs along trajectories).
 // ---------------------------------------------------------------------------------------------
 
 /// Central-difference step, s (see the file header for the error budget).
@@ -490,7 +492,7 @@ fn for_each_fd_case(mut check: impl FnMut(&str, [&ReferenceInputs; 3])) {
 
 /// R_ref^T dR_ref/dt = [w_ref]x (TR (19)), dR/dt by central differences.
 #[test]
-fn check3_rotation_derivative_matches_w_ref() {
+fn rotation_derivative_matches_w_ref() {
     // The special polynomials are the states they claim to be (with the circle's D).
     let d = DragCoefficients::CIRCLE_ID;
     let specials = special_polynomials();
@@ -520,7 +522,7 @@ fn check3_rotation_derivative_matches_w_ref() {
 
 /// dw_ref/dt (body components) by central differences equals w'_ref, TR (103)–(105).
 #[test]
-fn check3_w_dot_matches_derivative_of_w() {
+fn w_dot_matches_derivative_of_w() {
     for_each_fd_case(|what, [minus, mid, plus]| {
         let fd = (plus.w_body - minus.w_body) / (2.0 * H);
         assert_vec_close(&mid.w_dot_body, &fd, FD_TOL, &format!("{what}: w_dot_ref"));
@@ -529,7 +531,7 @@ fn check3_w_dot_matches_derivative_of_w() {
 
 /// dc/dt by central differences equals c', TR (99).
 #[test]
-fn check3_c_dot_matches_derivative_of_c() {
+fn c_dot_matches_derivative_of_c() {
     for_each_fd_case(|what, [minus, mid, plus]| {
         let fd = (plus.c - minus.c) / (2.0 * H);
         assert_close(mid.c_dot, fd, FD_TOL, &format!("{what}: c_dot"));
@@ -537,28 +539,28 @@ fn check3_c_dot_matches_derivative_of_c() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Check 4: feed-forward alone on the controller's own model.
+// docs/checks.md, Feed-forward alone tracks (on the controller's own model).
 // ---------------------------------------------------------------------------------------------
 
 /// Feed-forward only, drag-aware with the plant's own D and k_h, on the ideal plant, the
 /// command refreshed at every physics step (1 kHz), from the exact initial state (as
 /// `Flight` flies it): the position error stays under 1 cm over 10 s of the 4 m/s circle.
 ///
-/// Fails at the time of writing: 0.199 m. The flatness terms are right (the FD checks pass,
-/// and `check4_feed_forward_sampled_mid_step_tracks_within_1cm` flies the same plant and
-/// controller to 0.16 mm); the error is the command sampled at the *start* of each hold
-/// interval, i.e. half a period late on average, an O(dt) bias that open-loop flight
-/// integrates (`check4_error_converges_with_step_size` shows exact first order).
+/// Measured 0.12 mm, because `Flight` samples the rate feed-forward in the middle of each
+/// hold interval (`ControllerParams::rate_feedforward_midpoint`, on by default). Sampled at
+/// the *start*, the command is half a period late on average, an O(dt) bias that open-loop
+/// flight integrates to 0.199 m (`feed_forward_sampled_mid_step_tracks_within_1cm`;
+/// `feed_forward_error_converges_with_step_size` shows exact first order).
 #[test]
-fn check4_feed_forward_alone_tracks_on_ideal_plant() {
+fn feed_forward_alone_tracks_on_ideal_plant() {
     let plant = ideal_plant(1000.0);
     let drag = plant_drag(&plant);
     let track = fly(plant, drag, Gains::feed_forward_only(), circle(4.0), 1000.0, 10.0);
-    eprintln!("check4 circle 4 m/s, feed-forward only via Flight, 1 kHz, 10 s: {track:?}");
+    eprintln!("feed_forward_alone_tracks_on_ideal_plant: circle 4 m/s via Flight, 1 kHz, 10 s: {track:?}");
     assert!(
         track.max < 0.01,
-        "max |E_p| = {:.4} m over 10 s (want < 0.01 m): Flight samples the reference at the start \
-         of each control period and the plant holds the command for the whole period",
+        "max |E_p| = {:.4} m over 10 s (want < 0.01 m): is the rate feed-forward still sampled in \
+         the middle of each control period, over which the plant holds the command?",
         track.max
     );
 }
@@ -566,29 +568,29 @@ fn check4_feed_forward_alone_tracks_on_ideal_plant() {
 /// The same flight driven through `Plant` directly, with the feed-forward sampled at the
 /// middle of each hold interval (midpoint rule; feedback gains are zero so nothing else
 /// changes): under 1 cm over 10 s on the 4 m/s circle and on the lemniscate. Measured
-/// 0.16 mm and 0.47 mm. Sampled at the interval start, the same loop reproduced `Flight`
-/// bit for bit at the time of writing (0.1992 m and 0.2494 m), so the sampling instant is the
-/// only difference.
+/// 0.16 mm and 0.47 mm. Sampled at the interval start, as `Flight` does with
+/// `rate_feedforward_midpoint` off, the same loop drifts to 0.1992 m and 0.2494 m, so the
+/// sampling instant is the only difference.
 #[test]
-fn check4_feed_forward_sampled_mid_step_tracks_within_1cm() {
+fn feed_forward_sampled_mid_step_tracks_within_1cm() {
     let plant = ideal_plant(1000.0);
     let drag = plant_drag(&plant);
     let ff_only = Gains::feed_forward_only();
     for (name, reference) in [("circle 4 m/s", circle(4.0)), ("lemniscate", lemniscate())] {
         let start = fly_sampled(plant.clone(), drag, ff_only, &reference, 1000.0, 10.0, 0.0);
         let mid = fly_sampled(plant.clone(), drag, ff_only, &reference, 1000.0, 10.0, 0.5);
-        eprintln!("check4 {name}: sampled at interval start {start:?}, at mid-interval {mid:?}");
+        eprintln!("feed_forward_sampled_mid_step: {name}: at interval start {start:?}, at mid-interval {mid:?}");
         assert!(mid.max < 0.01, "{name}: max |E_p| = {} m", mid.max);
     }
 }
 
 /// Halving the step (plant rate loop and control rate together) shrinks the open-loop error
 /// of the feed-forward: on the controller's own model only the discretisation is left.
-/// Sampled at the interval start (as `Flight` does at the time of writing) the error halves
-/// exactly (first order: the hold's half-period lag); sampled mid-interval it shrinks at least
-/// as fast and is over 100x smaller at every rate.
+/// Sampled at the interval start (`Flight` with `rate_feedforward_midpoint` off) the error
+/// halves exactly (first order: the hold's half-period lag); sampled mid-interval it shrinks at
+/// least as fast and is over 100x smaller at every rate.
 #[test]
-fn check4_error_converges_with_step_size() {
+fn feed_forward_error_converges_with_step_size() {
     let rates = [250.0, 500.0, 1000.0, 2000.0];
     for (name, reference) in [("circle 4 m/s", circle(4.0)), ("lemniscate", lemniscate())] {
         let errors = |offset: f64| -> Vec<f64> {
@@ -602,7 +604,7 @@ fn check4_error_converges_with_step_size() {
                 .collect()
         };
         let (start, mid) = (errors(0.0), errors(0.5));
-        eprintln!("check4 {name}: max |E_p| over 5 s at {rates:?} Hz: start {start:?}, mid {mid:?}");
+        eprintln!("ff_error_converges: {name}: max |E_p| over 5 s at {rates:?} Hz: start {start:?}, mid {mid:?}");
         for pair in start.windows(2) {
             let ratio = pair[1] / pair[0];
             assert!((0.4..0.6).contains(&ratio), "{name}: start-sampled ratio {ratio}: {start:?}");
@@ -621,7 +623,7 @@ fn check4_error_converges_with_step_size() {
 /// Over the first second, while the drift is still small, the unmodelled drag acceleration
 /// D v makes the error proportional to the speed: each doubling doubles it (within 20 %).
 #[test]
-fn check4_without_drag_terms_error_grows_with_speed() {
+fn without_drag_terms_error_grows_with_speed() {
     let plant = ideal_plant(1000.0);
     let speeds = [1.0, 2.0, 4.0];
     let flights = |duration: f64| -> Vec<Tracking> {
@@ -634,7 +636,7 @@ fn check4_without_drag_terms_error_grows_with_speed() {
             .collect()
     };
     let (long, short) = (flights(10.0), flights(1.0));
-    eprintln!("check4 D = 0 at {speeds:?} m/s: 10 s {long:?}; 1 s {short:?}");
+    eprintln!("without_drag_terms: D = 0 at {speeds:?} m/s: 10 s {long:?}; 1 s {short:?}");
     for pair in long.windows(2) {
         assert!(pair[1].max > pair[0].max, "max error should grow with speed: {long:?}");
         assert!(pair[1].last > pair[0].last, "final error should grow with speed: {long:?}");
@@ -648,7 +650,7 @@ fn check4_without_drag_terms_error_grows_with_speed() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Check 5: zero initial error gives zero feedback.
+// docs/checks.md, Zero error gives zero feedback.
 // ---------------------------------------------------------------------------------------------
 
 /// On the exact reference state the default-gain controller commands the reference: q_des =
@@ -656,7 +658,7 @@ fn check4_without_drag_terms_error_grows_with_speed() {
 /// w'_des = w'_ref, c_cmd = c_cmd,ref. For the drag-free and the drag-aware controller.
 /// Tolerance 1e-9: round-off through the quaternion conversions and gains of order 10.
 #[test]
-fn check5_zero_initial_error_gives_zero_feedback() {
+fn zero_initial_error_gives_zero_feedback() {
     let mut flats = Vec::new();
     for reference in [circle(4.0), lemniscate(), circle_heading_rate()] {
         flats.extend(sample_times(6.0, 13).map(|t| reference.sample(t)));
@@ -682,20 +684,19 @@ fn check5_zero_initial_error_gives_zero_feedback() {
     }
 }
 
-/// Check 5 in a steady, level vertical descent: v = (0, 0, -v_d), a = 0, psi = 0, the
+/// Zero feedback in a steady, level vertical descent: v = (0, 0, -v_d), a = 0, psi = 0, the
 /// circle's D (d_z = 0, so the vehicle hovers level with c = g at any descent speed).
 ///
 /// Past v_d = g / d_x = 18.0 m/s, alpha = g z_W + d_x v points down while beta = g z_W + d_y v
-/// still points up, so y_C . y_B < 0: TR (34)–(36) give a level body turned by 180 degrees
-/// (x_B = -x_C, y_B = -y_C: the "inverted flight" heading flip of TR §4, although the body is
-/// upright), whereas the controller's P (33)–(35) give x_B,des = y_C x z_B = +x_C. On the exact
-/// reference state the controller then sees a 180-degree yaw error: q_des != q_ref and
-/// w_fb = 2 k_yaw = 10 rad/s in yaw. Past v_d = g / d_y = 25.4 m/s beta flips too and the
-/// reference turns upside down with c = -g, while a_des still points up.
-///
-/// Fails at the time of writing for 20, 25 and 30 m/s (10 and 15 m/s pass).
+/// still points up, so TR (34)–(36) as written give a level body turned by 180 degrees
+/// (x_B = -x_C, y_B = -y_C), and past v_d = g / d_y = 25.4 m/s one upside down with c = -g.
+/// The controller's P (33)–(35) give x_B,des = +x_C, so on the exact reference state it would
+/// see a 180-degree yaw error and command w_fb = 2 k_yaw = 10 rad/s. The reference inputs pick
+/// the axis signs with c >= 0 and y_C . y_B >= 0 (docs/reference-choices.md, Axis signs and
+/// heading): at 10, 15, 20, 25 and 30 m/s the reference is level with x_B = x_C and c = g, and
+/// q_des = q_ref and w_fb = 0 exactly (measured 0 rad and 0 rad/s).
 #[test]
-fn check5_zero_feedback_in_fast_vertical_descent() {
+fn zero_feedback_in_fast_vertical_descent() {
     let drag = DragCoefficients::CIRCLE_ID;
     let controller = Controller::new(ControllerParams { drag, gains: Gains::default(), ..ControllerParams::default() });
     let mut failures = Vec::new();
@@ -706,9 +707,10 @@ fn check5_zero_feedback_in_fast_vertical_descent() {
         let out = controller.compute(&flat, &est);
         let angle = attitude_angle(&out.q_des, &r.q_world_from_body);
         let w_fb = out.command.w_des - r.w_body;
-        // The level body with c = g is the physical answer (d_z = 0): 1e-12 as in check 2.
+        // The level body with c = g is the physical answer (d_z = 0); 1e-12 as in
+        // steady_flight_at_5_mps.
         let level = (r.world_from_body.column(2) - Vec3::z()).norm() < 1e-12 && (r.c - GRAVITY).abs() < 1e-12;
-        // Zero feedback: 1e-9 as in check5_zero_initial_error_gives_zero_feedback.
+        // Zero feedback: 1e-9 as in zero_initial_error_gives_zero_feedback.
         if !level || angle > 1e-9 || w_fb.norm() > 1e-9 {
             failures.push(format!(
                 "descent {descent} m/s: c_ref = {:.3}, x_B,ref = {:?}, z_B,ref = {:?}, q_des {angle:.3} rad off q_ref, \
@@ -724,13 +726,13 @@ fn check5_zero_feedback_in_fast_vertical_descent() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Check 7: singular inputs give finite outputs.
+// docs/checks.md, Singular inputs stay finite.
 // ---------------------------------------------------------------------------------------------
 
 /// The singular cases of TR §4 and some extremes: every output is finite and the reference
 /// rotation is orthonormal, for the reference inputs and for the whole controller.
 #[test]
-fn check7_singular_inputs_give_finite_outputs() {
+fn singular_inputs_give_finite_outputs() {
     let g = GRAVITY * Vec3::z();
     let base = FlatOutput { p: Vec3::new(0.0, 0.0, 2.0), ..FlatOutput::default() };
     let cases: Vec<(&str, FlatOutput)> = vec![
@@ -847,11 +849,11 @@ fn check7_singular_inputs_give_finite_outputs() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Regression: the sign of the drag feed-forward a_rd.
+// docs/checks.md, Sign of the drag feed-forward.
 // ---------------------------------------------------------------------------------------------
 
-/// notes §3: a widely copied re-implementation added a_rd with the wrong sign, hidden when D
-/// defaults to zero. Here D != 0 everywhere.
+/// A widely copied re-implementation added a_rd with the wrong sign, hidden when D defaults to
+/// zero (docs/checks.md, Sign of the drag feed-forward). Here D != 0 everywhere.
 ///
 /// 1. At v = (5, 0, 0) on the exact reference state, a_des = a_ref + R D R^T v + g z_W with
 ///    R computed by hand (x_B along (g, 0, -d_x v), y_B = y_W): P (31) with

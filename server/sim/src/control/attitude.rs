@@ -1,4 +1,5 @@
-//! Attitude feedback on body rates (Faessler, Fontana, Forster, Scaramuzza, ICRA 2015; notes §3).
+//! Attitude feedback on body rates (Faessler, Fontana, Forster, Scaramuzza, ICRA 2015;
+//! docs/reference-choices.md, Attitude feedback).
 
 use crate::control::Gains;
 use crate::frames::{Quat, Vec3};

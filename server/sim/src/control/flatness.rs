@@ -9,7 +9,7 @@ use crate::frames::{GRAVITY, Mat3, Quat, Vec3, quat_from_axes, skew, try_normali
 use crate::trajectory::FlatOutput;
 
 /// Below this norm a vector counts as zero, and below this magnitude a denominator does
-/// (notes §3: thresholds of about 1e-3).
+/// (the reference implementation's threshold; docs/reference-choices.md, Singular cases).
 const EPS: f64 = 1e-3;
 
 /// Orientation, thrust, body rates and angular accelerations that make the model fly the
@@ -83,7 +83,7 @@ pub fn reference_inputs(flat: &FlatOutput, drag: &DragCoefficients, x_b_est: &Ve
     let d2 = -y_b.dot(&j) - dy * y_b.dot(&a);
     let b3 = -y_c.dot(&z_b);
     // ||y_C x z_B|| in TR (76) equals |y_C . y_B| because y_C is perpendicular to x_B; the
-    // signed y_C . y_B is the exact coefficient (notes §3) and differs only in inverted flight.
+    // signed y_C . y_B is the exact coefficient (docs/reference-choices.md, Coefficient C_3).
     let c3 = y_c.dot(&y_b);
     let d3 = flat.psi_dot * x_c.dot(&x_b);
 

@@ -1,4 +1,4 @@
-//! Gains and limits of the position and attitude controllers (notes §3).
+//! Gains and limits of the position and attitude controllers (docs/reference-choices.md, Gains and clamps).
 
 use serde::{Deserialize, Serialize};
 
@@ -6,7 +6,7 @@ use crate::scenario::Invalid;
 use crate::scenario::bounds as b;
 
 /// Feedback gains of the cascaded controller, P (32) and the attitude law of Faessler 2015.
-/// Defaults are the paper's public code (notes §3).
+/// Defaults are the paper's public code (docs/reference-choices.md, Gains and clamps).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Gains {

@@ -125,7 +125,8 @@ impl Controller {
         let c_cmd = position::collective_command(&a_des, &r_est, &est.v, drag.kh, gains.min_collective);
 
         // Reference rates live in the reference body frame; rotate them into the estimated one
-        // (notes §3): w_des = R^T R_ref w_ref + w_fb, P (37);
+        // (docs/reference-choices.md, Rotating the rate feed-forward):
+        // w_des = R^T R_ref w_ref + w_fb, P (37);
         // w'_des = R^T R_ref w'_ref - [w]x R^T R_ref w_ref, P (38).
         let rates = if flat_rates == flat { reference } else { reference_inputs(flat_rates, drag, &x_b_est, &z_b_est) };
         let est_from_ref = r_est.transpose() * rates.world_from_body;

@@ -20,7 +20,8 @@ pub(crate) fn desired_acceleration(a_fb: &Vec3, a_ref: &Vec3, r_ref: &Mat3, d: &
 }
 
 /// The attitude that points the thrust along `a_des` and respects the heading psi, P (33)–(35).
-/// Falls back to the estimated z_B when |a_des| vanishes (notes §3) and to TR (109) for x_B.
+/// Falls back to the estimated z_B when |a_des| vanishes and to TR (109) for x_B
+/// (docs/reference-choices.md, Desired attitude).
 pub(crate) fn desired_attitude(a_des: &Vec3, psi: f64, x_b_est: &Vec3, z_b_est: &Vec3) -> Quat {
     let (sin_psi, cos_psi) = psi.sin_cos();
     let x_c = Vec3::new(cos_psi, sin_psi, 0.0);

@@ -1,4 +1,5 @@
-//! Thrust mixing with saturation, after Faessler, Falanga and Scaramuzza (RA-L 2017), notes §4:
+//! Thrust mixing with saturation, after Faessler, Falanga and Scaramuzza (RA-L 2017;
+//! docs/reference-choices.md, Mixer):
 //! roll and pitch torques are kept first, then the collective thrust, then the yaw torque.
 //!
 //! Rotor order and positions in the body frame (x forward, y left):
@@ -107,7 +108,8 @@ mod tests {
     }
 
     proptest! {
-        // Notes §7 check 6: mixing then unmixing round-trips inside the limits.
+        // docs/checks.md, Mixer round trip and priorities: mixing then unmixing round-trips
+        // inside the limits.
         #[test]
         fn mix_then_unmix_round_trips_when_feasible(
             t in 4.0f64..16.0, tx in -0.1f64..0.1, ty in -0.1f64..0.1, tz in -0.02f64..0.02,

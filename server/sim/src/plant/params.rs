@@ -13,9 +13,9 @@ use crate::vehicle::VehicleParams;
 pub enum DragModel {
     /// Constant D, as in the paper's model, P (2).
     Constant,
-    /// Effect (a): drag proportional to rotor speed, i.e. to sqrt(thrust) (Kai et al. 2017,
-    /// notes §1). D is the value at hover; each rotor contributes a quarter of it scaled by
-    /// Omega_i / Omega_hover = sqrt(f_i / f_hover).
+    /// Effect (a): drag proportional to rotor speed, i.e. to sqrt(thrust) (Kai et al. 2017;
+    /// docs/reference-choices.md, Drag that grows with thrust). D is the value at hover; each
+    /// rotor contributes a quarter of it scaled by Omega_i / Omega_hover = sqrt(f_i / f_hover).
     RotorSpeed,
 }
 
@@ -31,7 +31,7 @@ pub enum Actuation {
     Rotors,
 }
 
-/// Body-rate loop on the flight controller, notes §4:
+/// Body-rate loop on the flight controller (docs/reference-choices.md, Rate loop):
 /// tau = J (K_p (w_des - w) + K_d (w'_des - w') + w'_des) + w x J w.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

@@ -1,4 +1,5 @@
-//! The flight controller's body-rate loop, run at the physics rate (notes §4).
+//! The flight controller's body-rate loop, run at the physics rate
+//! (docs/reference-choices.md, Rate loop).
 
 use crate::control::RateCommand;
 use crate::frames::Vec3;

@@ -1,5 +1,5 @@
 //! A circle in one of three axis-aligned planes, as a function of its phase angle
-//! (P §VII-B, notes §5).
+//! (P §VII-B; docs/reference-choices.md, Circle).
 
 use serde::{Deserialize, Serialize};
 
@@ -49,7 +49,7 @@ impl Circle {
     }
 
     /// The point and its derivatives with respect to theta: each derivative turns the radial
-    /// vector by a further 90 degrees in the plane (notes §5), so they cycle
+    /// vector by a further 90 degrees in the plane (docs/reference-choices.md, Circle), so they cycle
     /// `e, e_perp, -e, -e_perp, e`.
     #[inline]
     pub(crate) fn jet(&self, theta: f64) -> Jet {

@@ -1,4 +1,4 @@
-//! Reference trajectories of the flat outputs (P §IV, §VII-B; notes §5): hover, circle,
+//! Reference trajectories of the flat outputs (P §IV, §VII-B; docs/reference-choices.md, Trajectories): hover, circle,
 //! Gerono lemniscate and a random smooth family, flown at constant speed or along a speed
 //! ramp, with a chosen heading.
 //!

@@ -1,5 +1,5 @@
 //! Phase laws `theta(t)` and the chain rule that re-times a geometric path `f(theta)` by them
-//! (notes §5).
+//! (docs/reference-choices.md, Speed ramp and the chain rule).
 //!
 //! A closed path is written once as a function of its phase; how fast it is flown is a separate
 //! choice (constant rate, or the speed ramp of P Fig. 6–7). Keeping the two apart means every
@@ -117,7 +117,7 @@ impl PhaseLaw {
 }
 
 /// Time derivatives of `f(theta(t))` from the phase derivatives `f_theta` and `theta(t)`'s
-/// (chain rule, notes §5):
+/// (chain rule, docs/reference-choices.md, Speed ramp and the chain rule):
 ///
 /// - `f'    = f_1 th'`
 /// - `f''   = f_2 th'^2 + f_1 th''`
