@@ -10,16 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from quadzen.compare import Comparison, Flight
+from quadzen.compare import Comparison, FlightLog
 from quadzen.compare.metrics import FlightMetrics
 
 
-def flight(policy: str, seed: int, e_p: list[float], speed: list[float], crash: int = 0) -> Flight:
+def flight(policy: str, seed: int, e_p: list[float], speed: list[float], crash: int = 0) -> FlightLog:
     n = len(e_p)
     command = np.zeros((n, 4), np.float32)
     command[:, 0] = 9.81 + 1.0  # c_cmd - g = 1
     command[:, 1:] = [0.0, 3.0, 4.0]  # |w_cmd| = 5
-    return Flight(
+    return FlightLog(
         policy=policy,
         scenario="s",
         seed=seed,

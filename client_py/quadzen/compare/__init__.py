@@ -29,7 +29,7 @@ from quadzen._transport import DEFAULT_ENDPOINT, DEFAULT_SERVER_ID, Connection, 
 from quadzen.compare.policies import ActFn, Policy, PolicyError, baseline, from_callable, from_sb3, resolve
 from quadzen.compare.recording import Recording
 from quadzen.compare.report import Comparison, Row
-from quadzen.compare.rollout import Flight, fly
+from quadzen.compare.rollout import FlightLog, fly
 from quadzen.compare.stats import Interval
 
 # What the server accepts as a viewer run name (docs/viewer.md).
@@ -37,7 +37,7 @@ _RUN_NAME = re.compile(r"(?!reference$)[A-Za-z0-9_.-]{1,64}")
 
 __all__ = [
     "Comparison",
-    "Flight",
+    "FlightLog",
     "Interval",
     "Policy",
     "PolicyError",
@@ -84,7 +84,7 @@ def compare(
     if conn is None:
         conn = acquire_shared(endpoint or DEFAULT_ENDPOINT, server_id, timeout, spawn=endpoint is None)
     recording = Recording(Path(rerun)) if rerun is not None else None
-    flights: list[Flight] = []
+    flights: list[FlightLog] = []
     try:
         for scenario in scenarios:
             for policy in resolved:

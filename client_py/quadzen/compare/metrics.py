@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadzen.compare.rollout import Flight
+from quadzen.compare.rollout import FlightLog
 
 G = 9.81
 
@@ -26,7 +26,7 @@ class FlightMetrics:
     effort_thrust: float
 
     @staticmethod
-    def of(f: Flight) -> FlightMetrics:
+    def of(f: FlightLog) -> FlightMetrics:
         e = f.e_p.astype(np.float64) * 100.0
         c = f.command.astype(np.float64)
         return FlightMetrics(

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from quadzen.compare.metrics import COLUMNS, FlightMetrics
-from quadzen.compare.rollout import Flight
+from quadzen.compare.rollout import FlightLog
 from quadzen.compare.stats import Interval, mean_interval, rate_interval
 
 
@@ -33,7 +33,7 @@ class Row:
 class Comparison:
     """Every flight of a comparison, and the summaries drawn from them."""
 
-    flights: list[Flight]
+    flights: list[FlightLog]
     seeds: list[int]
     reference: str | None = "drag-aware"
 

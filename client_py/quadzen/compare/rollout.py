@@ -19,10 +19,10 @@ F32 = npt.NDArray[np.float32]
 
 
 @dataclass(frozen=True)
-class Flight:
-    """One seed's episode: per control step, the time after it, the true |E_p| (m), the
-    applied command (c_cmd, w_des) and the reference speed; ``crash`` is the crash code (0
-    none)."""
+class FlightLog:
+    """The log of one seed's episode (the server's ``Flight`` is what flies it): per control
+    step, the time after it, the true |E_p| (m), the applied command (c_cmd, w_des) and the
+    reference speed; ``crash`` is the ``quadzen.Crash`` code (0 none)."""
 
     policy: str
     scenario: str
@@ -62,7 +62,7 @@ def fly(
     connection: Connection,
     overrides: Mapping[str, Any] | None = None,
     recording: Recording | None = None,
-) -> list[Flight]:
+) -> list[FlightLog]:
     """Flies ``policy`` on ``scenario`` once per seed and returns the flights in seed order;
     with ``recording``, the server logs the first seed's flight into it."""
     n = len(seeds)
@@ -108,7 +108,7 @@ def fly(
     finally:
         envs.close()
     return [
-        Flight(
+        FlightLog(
             policy=policy.name,
             scenario=name,
             seed=int(s),
