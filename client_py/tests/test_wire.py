@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import re
 import struct
 from pathlib import Path
 from typing import Any
@@ -134,3 +135,27 @@ def test_truncated_reply_names_the_position() -> None:
     raw, _ = load("batch_reply")
     with pytest.raises(_wire.WireError, match="payload ends"):
         _wire.decode_batch_reply(raw[:-3])
+
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "protocol.md"
+
+
+def test_the_protocol_page_lists_every_message_as_the_schema_does() -> None:
+    """docs/protocol.md spells each message `Name { field: type, ... }`; the fields, in order,
+    must be the schema's, so the page cannot drift from the wire."""
+    text = " ".join(DOCS.read_text().split())
+    messages = _wire.SCHEMA["messages"]
+    for name, container in messages.items():
+        if name == "SpaceSpec" or "STRUCT" not in container:
+            continue
+        found = re.search(rf"`{name} \{{([^}}]*)\}}", text)
+        assert found, f"docs/protocol.md does not spell out {name}"
+        documented = [f.split(":")[0].strip() for f in found.group(1).split(",") if ":" in f]
+        assert documented == [next(iter(f)) for f in container["STRUCT"]], name
+
+
+def test_the_protocol_page_lists_every_error_code() -> None:
+    from quadzen.codes import ErrorCode
+
+    rows = {m.group(2): int(m.group(1)) for m in re.finditer(r"^\| (\d+) \| (\w+) \|", DOCS.read_text(), re.M)}
+    assert rows == {c.name.lower(): int(c) for c in ErrorCode}
