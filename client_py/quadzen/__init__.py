@@ -5,6 +5,28 @@ import gymnasium, quadzen
 env = gymnasium.make("quadzen/Track-v0", scenario="circle")
 envs = gymnasium.make_vec("quadzen/Track-v0", num_envs=64, vectorization_mode="vector_entry_point")
 ```
+
+How it fits together, top to bottom (each layer only calls the one below it):
+
+- ``env.TrackEnv`` (``gymnasium.Env``) and ``vector.TrackVectorEnv`` (a native
+  ``gymnasium.vector.VectorEnv``; ``sb3`` adapts it to SB3's ``VecEnv``) turn gymnasium calls
+  into requests on a handle and replies into numpy arrays, without copying the columns.
+- ``_handle.EnvHandle``: one server-side handle of N envs (make, reset, step, render, close),
+  freed when its env is closed or garbage-collected.
+- ``_transport.Connection``: the Zenoh session to one server, pinned to the participant that
+  answered ``hello``; ``connect()`` makes one, and without it a shared local server is used,
+  started on first use (``_embedded``) and reached through a relay from forked children
+  (``_relay``).
+- ``_wire``: the byte layouts, built from ``protocol.json``, which the server's protocol crate
+  writes (``docs/protocol.md`` explains it); ``codes`` has its enums, ``errors`` one exception
+  per server error code.
+- ``compare``: flies policies against the flatness baselines and reports the paper's metrics;
+  ``security``: TLS and user/password settings for ``connect``.
+
+The server side (``server/``) is the simulation core ``quadzen-sim`` (plant, controller,
+trajectories, scenarios, the RL env and its batches; no I/O), ``quadzen-protocol`` (the wire),
+``quadzen-identify`` (drag identification) and the ``quadzen`` binary (the CLI, the Zenoh
+node and the rerun viewer).
 """
 
 from __future__ import annotations

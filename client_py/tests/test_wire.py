@@ -157,5 +157,6 @@ def test_the_protocol_page_lists_every_message_as_the_schema_does() -> None:
 def test_the_protocol_page_lists_every_error_code() -> None:
     from quadzen.codes import ErrorCode
 
-    rows = {m.group(2): int(m.group(1)) for m in re.finditer(r"^\| (\d+) \| (\w+) \|", DOCS.read_text(), re.M)}
+    table = re.finditer(r"^\| (\d+) \| (\w+) \|", DOCS.read_text(), re.M)
+    rows = {m.group(2): int(m.group(1)) for m in table}
     assert rows == {c.name.lower(): int(c) for c in ErrorCode}
