@@ -297,6 +297,7 @@ class BatchReply:
     truncated: U8
     t: F32
     e_p: F32
+    ref_speed: F32
     crash: U8
     privileged: F32
     command: F32

@@ -132,7 +132,8 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
     - Termination: a crash (ground, leaving the arena box, or |E_p| above the limit).
     - Truncation: the scenario's end (warm-up plus duration).
 
-    ``info``: ``t`` (simulated time, s), ``e_p`` (true |E_p|, m), ``crash`` (a ``quadzen.Crash``
+    ``info``: ``t`` (simulated time, s), ``e_p`` (true |E_p|, m), ``ref_speed``
+    (the reference's speed |v_ref| now, m/s), ``crash`` (a ``quadzen.Crash``
     code: 0 none, 1 ground, 2 out of bounds, 3 position error, 4 diverged), ``privileged``
     (true mass, drag, k_h, motor time constant, latency, wind; names in ``privileged_names``)
     for asymmetric critics, and
@@ -237,6 +238,7 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
         return {
             "t": r.t[0],
             "e_p": r.e_p[0],
+            "ref_speed": r.ref_speed[0],
             "crash": r.crash[0],
             "privileged": r.privileged.copy(),
             "command": r.command.copy(),

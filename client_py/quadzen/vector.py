@@ -39,7 +39,7 @@ class TrackVectorEnv(
     observation in ``info["final_obs"]`` (mask ``info["_final_obs"]``); ``DISABLED`` leaves
     ended envs to ``reset(options={"reset_mask": mask})``.
 
-    ``info`` holds arrays with one row per env: ``t``, ``e_p``, ``crash``, ``privileged``
+    ``info`` holds arrays with one row per env: ``t``, ``e_p``, ``ref_speed``, ``crash``, ``privileged``
     (N x P, names in ``privileged_names``) and ``command`` (N x 4, the rate command applied in
     the step: c_cmd, w_des x, y, z; zero for an env reset without a step), each with its
     ``_name`` mask as Gymnasium expects. In ``SAME_STEP`` the info of an env whose episode
@@ -137,6 +137,7 @@ class TrackVectorEnv(
         info: dict[str, Any] = {
             "t": r.t,
             "e_p": r.e_p,
+            "ref_speed": r.ref_speed,
             "crash": r.crash,
             "privileged": r.privileged.reshape(n, -1),
             "command": r.command.reshape(n, 4),

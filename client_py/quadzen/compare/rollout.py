@@ -22,7 +22,7 @@ F32 = npt.NDArray[np.float32]
 class FlightLog:
     """The log of one seed's episode (the server's ``Flight`` is what flies it): per control
     step, the time after it, the true |E_p| (m), the applied command (c_cmd, w_des) and the
-    reference speed; ``crash`` is the ``quadzen.Crash`` code (0 none)."""
+    reference speed |v_ref| at that time; ``crash`` is the ``quadzen.Crash`` code (0 none)."""
 
     policy: str
     scenario: str
@@ -39,19 +39,6 @@ def _merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
     for k, v in extra.items():
         out[k] = _merge(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
     return out
-
-
-def _ref_speed_probe(names: Sequence[str]) -> tuple[float, list[int], list[int]]:
-    """The shortest look-ahead h and the indices of ``ref_<h>s_*`` and ``pos_err_*``:
-    p_ref(t + h) - p_ref(t) = ref_h + pos_err exactly (the estimate cancels), so their norm
-    over h is the reference's mean speed over [t, t + h]."""
-    horizons = sorted({n[4:].split("s_")[0] for n in names if n.startswith("ref_")}, key=float)
-    if not horizons:
-        raise PolicyError("the scenario's observation has no reference look-ahead ([env] horizons)")
-    h = horizons[0]
-    ahead = [names.index(f"ref_{h}s_{axis}") for axis in "xyz"]
-    err = [names.index(f"pos_err_{axis}") for axis in "xyz"]
-    return float(h), ahead, err
 
 
 def fly(
@@ -85,7 +72,6 @@ def fly(
                 f"policy {policy.name!r} takes observations of {policy.observation_dim} values; "
                 f"scenario {name!r} in {policy.action_mode} mode gives {dim}"
             )
-        h, ahead, err = _ref_speed_probe(envs.observation_names)
         steps = envs.max_episode_steps
         t = np.zeros((steps, n), np.float32)
         e_p = np.zeros((steps, n), np.float32)
@@ -96,9 +82,8 @@ def fly(
         live = np.ones(n, dtype=bool)
         obs, _ = envs.reset(seed=list(seeds))
         for k in range(steps):
-            speed[k] = np.linalg.norm(obs[:, ahead] + obs[:, err], axis=1) / h
             obs, _, terminated, truncated, info = envs.step(policy.actions(obs))
-            t[k], e_p[k], command[k] = info["t"], info["e_p"], info["command"]
+            t[k], e_p[k], command[k], speed[k] = info["t"], info["e_p"], info["command"], info["ref_speed"]
             ended = live & (terminated | truncated)
             length[ended] = k + 1
             crash[ended & terminated] = info["crash"][ended & terminated]

@@ -154,6 +154,8 @@ pub struct BatchReply<'a> {
     pub t: Cow<'a, [f32]>,
     /// N true position errors |E_p|, m.
     pub e_p: Cow<'a, [f32]>,
+    /// N reference speeds |v_ref| at `t`, m/s.
+    pub ref_speed: Cow<'a, [f32]>,
     /// N [`Crash`](crate::Crash) codes.
     pub crash: Cow<'a, [u8]>,
     /// N x P privileged truth (`MakeReply::privileged_names`).

@@ -105,6 +105,7 @@ fn golden_vectors_of_every_message() {
             truncated: Cow::Owned(vec![1, 0]),
             t: Cow::Owned(vec![0.018, 0.036]),
             e_p: Cow::Owned(vec![0.01, 0.02]),
+            ref_speed: Cow::Owned(vec![4.0, 3.5]),
             crash: Cow::Owned(vec![Crash::None.code(), Crash::PositionError.code()]),
             privileged: Cow::Owned(vec![0.61, 0.468, 0.61, 0.5]),
             command: Cow::Owned(vec![9.81, 0.25, -0.5, 0.125, 0.0, 0.0, 0.0, 0.0]),

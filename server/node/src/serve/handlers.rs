@@ -352,6 +352,7 @@ fn batch_reply(batch: &TrackEnvBatch, out: &BatchOutput) -> Vec<u8> {
         truncated: Cow::Borrowed(&out.truncated),
         t: Cow::Borrowed(&out.t),
         e_p: Cow::Borrowed(&out.e_p),
+        ref_speed: Cow::Borrowed(&out.ref_speed),
         crash: Cow::Borrowed(&out.crash),
         privileged: Cow::Borrowed(&out.privileged),
         command: Cow::Borrowed(&out.command),
