@@ -6,7 +6,8 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::env::track_env::{StepInfo, StepResult, TrackEnv};
+use crate::env::info::StepInfo;
+use crate::env::track_env::{StepResult, TrackEnv};
 use crate::scenario::Scenario;
 
 /// Below this many envs a batch is stepped on the calling thread.

@@ -1,14 +1,20 @@
 //! The simulation as a reinforcement-learning environment (no network code): observation,
 //! action modes, reward, episode end, domain randomisation, and batches of envs.
 
+mod action;
 mod batch;
 mod config;
+mod info;
+mod observation;
 mod randomize;
+mod reward;
 mod spaces;
 mod track_env;
 
+pub use action::action_space;
 pub(crate) use batch::batch_bytes_per_env;
 pub use batch::{AutoresetMode, BatchOutput, EnvError, TrackEnvBatch};
 pub use config::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
-pub use spaces::{BoxSpace, action_space, observation_space};
-pub use track_env::{PRIVILEGED_NAMES, StepInfo, StepResult, TrackEnv};
+pub use info::{PRIVILEGED_NAMES, StepInfo};
+pub use spaces::{BoxSpace, observation_space};
+pub use track_env::{StepResult, TrackEnv};

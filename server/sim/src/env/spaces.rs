@@ -33,16 +33,6 @@ impl BoxSpace {
     }
 }
 
-/// The action space: four elements in [-1, 1] whatever the mode.
-pub fn action_space(mode: ActionMode) -> BoxSpace {
-    let names: [&str; 4] = match mode {
-        ActionMode::Residual => ["d_c_cmd", "d_w_x", "d_w_y", "d_w_z"],
-        ActionMode::Ctbr => ["c_cmd", "w_x", "w_y", "w_z"],
-        ActionMode::None => ["ignored_0", "ignored_1", "ignored_2", "ignored_3"],
-    };
-    BoxSpace { low: vec![-1.0; 4], high: vec![1.0; 4], names: names.iter().map(|s| s.to_string()).collect() }
-}
-
 /// The observation space; the layout is documented in `docs/protocol.md`.
 pub fn observation_space(spec: &EnvSpec) -> BoxSpace {
     let mut s = BoxSpace { low: Vec::new(), high: Vec::new(), names: Vec::new() };
