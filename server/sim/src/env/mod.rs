@@ -16,5 +16,6 @@ pub(crate) use batch::batch_bytes_per_env;
 pub use batch::{AutoresetMode, BatchOutput, EnvError, TrackEnvBatch};
 pub use config::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
 pub use info::{PRIVILEGED_NAMES, StepInfo};
-pub use spaces::{BoxSpace, observation_space};
+pub use observation::{ObsLayout, ObsPart, observation_space};
+pub use spaces::BoxSpace;
 pub use track_env::{StepResult, TrackEnv};

@@ -1,9 +1,36 @@
 //! The observation (gym-pybullet-drones' `_computeObs`): what the policy sees after each
-//! reset and step.
+//! reset and step. [`ObsLayout::parts`] is the one list of its parts, in order; the names
+//! and bounds of the observation space and the values written per step both come from it,
+//! and `docs/observation.md` is checked against it (`tests/observation_doc.rs`).
 
 use crate::control::{Estimate, RateCommand};
+use crate::env::spaces::BoxSpace;
 use crate::env::{ActionMode, AttitudeRepr, EnvSpec};
 use crate::trajectory::{FlatOutput, Reference};
+
+const AXES: [&str; 3] = ["x", "y", "z"];
+
+/// One part of the observation: consecutive elements of one meaning.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ObsPart {
+    /// Estimated p − p_ref, world, m: `pos_err_x..z`.
+    PosErr,
+    /// Estimated v − v_ref, world, m/s: `vel_err_x..z`.
+    VelErr,
+    /// Entries of R = world_from_body, row by row, in [-1, 1]: `rot_<row><col>`, all nine
+    /// for `rotation_matrix`, the first two columns for `six_d`.
+    Rotation(AttitudeRepr),
+    /// Estimated body rates, rad/s: `w_x..z`.
+    BodyRate,
+    /// p_ref(t + h) − estimated p for the horizon h (s), world, m: `ref_<h>s_x..z`, h with
+    /// three decimals.
+    RefAhead(f64),
+    /// The previous action, clipped, in [-1, 1]: `last_action_0..3`.
+    LastAction,
+    /// The baseline's command for the estimate shown, which a residual corrects (residual
+    /// mode only): `nominal_c_cmd` (m/s^2), `nominal_w_x..z` (rad/s).
+    Nominal,
+}
 
 /// What one observation is made of.
 pub(crate) struct ObsInputs<'a> {
@@ -21,35 +48,207 @@ pub(crate) struct ObsInputs<'a> {
     pub nominal: &'a RateCommand,
 }
 
-/// Writes the observation of `x` into `obs`, whose length is the observation space's.
-pub(crate) fn write(spec: &EnvSpec, x: &ObsInputs<'_>, obs: &mut [f32]) {
-    let (est, flat) = (x.est, x.flat);
-    let mut k = 0;
-    let mut put = |x: f64| {
-        obs[k] = x as f32;
-        k += 1;
-    };
-    (est.p - flat.p).iter().for_each(|x| put(*x));
-    (est.v - flat.v).iter().for_each(|x| put(*x));
-    let r = est.q.to_rotation_matrix().into_inner();
-    let cols = match spec.attitude {
+/// Columns of R in the observation.
+fn rotation_columns(repr: AttitudeRepr) -> usize {
+    match repr {
         AttitudeRepr::RotationMatrix => 3,
         AttitudeRepr::SixD => 2,
-    };
-    for row in 0..3 {
-        for col in 0..cols {
-            put(r[(row, col)]);
+    }
+}
+
+impl ObsPart {
+    /// Number of elements.
+    pub fn width(&self) -> usize {
+        match self {
+            Self::PosErr | Self::VelErr | Self::BodyRate | Self::RefAhead(_) => 3,
+            Self::Rotation(repr) => 3 * rotation_columns(*repr),
+            Self::LastAction | Self::Nominal => 4,
         }
     }
-    est.w.iter().for_each(|x| put(*x));
-    for h in &spec.horizons {
-        let ahead = x.reference.sample(x.t + h).p - est.p;
-        ahead.iter().for_each(|x| put(*x));
+
+    /// Lower and upper bound of every element.
+    pub fn bounds(&self) -> (f32, f32) {
+        match self {
+            Self::Rotation(_) | Self::LastAction => (-1.0, 1.0),
+            Self::PosErr | Self::VelErr | Self::BodyRate | Self::RefAhead(_) | Self::Nominal => {
+                (f32::NEG_INFINITY, f32::INFINITY)
+            }
+        }
     }
-    x.last_action.iter().for_each(|x| put(f64::from(*x)));
-    if spec.action_mode == ActionMode::Residual {
-        put(x.nominal.c_cmd);
-        x.nominal.w_des.iter().for_each(|x| put(*x));
+
+    /// The element names, `width()` of them.
+    pub fn names(&self) -> Vec<String> {
+        let axes = |prefix: &str| AXES.iter().map(|ax| format!("{prefix}_{ax}")).collect();
+        match self {
+            Self::PosErr => axes("pos_err"),
+            Self::VelErr => axes("vel_err"),
+            Self::Rotation(repr) => {
+                let cols = rotation_columns(*repr);
+                (0..3).flat_map(|r| (0..cols).map(move |c| format!("rot_{r}{c}"))).collect()
+            }
+            Self::BodyRate => axes("w"),
+            Self::RefAhead(h) => axes(&format!("ref_{h:.3}s")),
+            Self::LastAction => (0..4).map(|i| format!("last_action_{i}")).collect(),
+            Self::Nominal => ["nominal_c_cmd", "nominal_w_x", "nominal_w_y", "nominal_w_z"].map(String::from).into(),
+        }
     }
-    debug_assert_eq!(k, obs.len());
+
+    /// Writes the part's values of `x` into `out`, `width()` long.
+    fn write(&self, x: &ObsInputs<'_>, out: &mut [f32]) {
+        match self {
+            Self::PosErr => put(out, (x.est.p - x.flat.p).iter().copied()),
+            Self::VelErr => put(out, (x.est.v - x.flat.v).iter().copied()),
+            Self::Rotation(repr) => {
+                let r = x.est.q.to_rotation_matrix().into_inner();
+                let cols = rotation_columns(*repr);
+                put(out, (0..3).flat_map(|row| (0..cols).map(move |col| r[(row, col)])));
+            }
+            Self::BodyRate => put(out, x.est.w.iter().copied()),
+            Self::RefAhead(h) => put(out, (x.reference.sample(x.t + h).p - x.est.p).iter().copied()),
+            Self::LastAction => put(out, x.last_action.iter().map(|a| f64::from(*a))),
+            Self::Nominal => {
+                put(out, std::iter::once(x.nominal.c_cmd).chain(x.nominal.w_des.iter().copied()));
+            }
+        }
+    }
+}
+
+/// Writes `values` into `out` as f32, one per element.
+fn put(out: &mut [f32], values: impl Iterator<Item = f64>) {
+    let mut n = 0;
+    for (o, v) in out.iter_mut().zip(values) {
+        *o = v as f32;
+        n += 1;
+    }
+    debug_assert_eq!(n, out.len(), "a part wrote fewer values than its width");
+}
+
+/// The observation's layout for an `[env]` section: its parts in order.
+#[derive(Debug, Clone, Copy)]
+pub struct ObsLayout<'a> {
+    spec: &'a EnvSpec,
+}
+
+impl<'a> ObsLayout<'a> {
+    /// The layout of `spec`'s observation.
+    pub fn new(spec: &'a EnvSpec) -> Self {
+        Self { spec }
+    }
+
+    /// The parts, in order: the one place that lists them.
+    pub fn parts(&self) -> impl Iterator<Item = ObsPart> + 'a {
+        let s = self.spec;
+        [ObsPart::PosErr, ObsPart::VelErr, ObsPart::Rotation(s.attitude), ObsPart::BodyRate]
+            .into_iter()
+            .chain(s.horizons.iter().map(|h| ObsPart::RefAhead(*h)))
+            .chain([ObsPart::LastAction])
+            .chain((s.action_mode == ActionMode::Residual).then_some(ObsPart::Nominal))
+    }
+
+    /// Number of elements.
+    pub fn len(&self) -> usize {
+        self.parts().map(|p| p.width()).sum()
+    }
+
+    /// Whether the observation has no elements (never: the state parts are always there).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The element names in order.
+    pub fn names(&self) -> Vec<String> {
+        self.parts().flat_map(|p| p.names()).collect()
+    }
+
+    /// The observation space: names and bounds per element.
+    pub fn space(&self) -> BoxSpace {
+        let mut s = BoxSpace { low: Vec::new(), high: Vec::new(), names: Vec::new() };
+        for part in self.parts() {
+            let (lo, hi) = part.bounds();
+            s.low.extend(std::iter::repeat_n(lo, part.width()));
+            s.high.extend(std::iter::repeat_n(hi, part.width()));
+            s.names.extend(part.names());
+        }
+        s
+    }
+
+    /// Writes the observation of `x` into `obs`, `len()` long. No allocation.
+    pub(crate) fn write(&self, x: &ObsInputs<'_>, obs: &mut [f32]) {
+        let mut rest = obs;
+        self.parts().for_each(|part| {
+            let (head, tail) = std::mem::take(&mut rest).split_at_mut(part.width());
+            part.write(x, head);
+            rest = tail;
+        });
+        debug_assert!(rest.is_empty(), "the observation buffer is longer than the layout");
+    }
+}
+
+/// The observation space of `spec`; the layout is documented in `docs/observation.md`.
+pub fn observation_space(spec: &EnvSpec) -> BoxSpace {
+    ObsLayout::new(spec).space()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frames::{Quat, Vec3};
+
+    fn specs() -> Vec<EnvSpec> {
+        let mut out = Vec::new();
+        for action_mode in [ActionMode::Residual, ActionMode::Ctbr, ActionMode::None] {
+            for attitude in [AttitudeRepr::RotationMatrix, AttitudeRepr::SixD] {
+                for horizons in [vec![], vec![0.1, 0.3, 0.6], vec![0.05, 1.25]] {
+                    out.push(EnvSpec { action_mode, attitude, horizons, ..EnvSpec::default() });
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn every_part_names_bounds_and_writes_exactly_its_width() {
+        let text = "name = \"t\"\n[run]\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n";
+        let reference = crate::Scenario::from_toml(text, "test").expect("valid").reference;
+        let est = Estimate {
+            p: Vec3::new(0.1, 0.2, 0.3),
+            v: Vec3::new(1.0, 2.0, 3.0),
+            q: Quat::from_euler_angles(0.1, 0.2, 0.3),
+            w: Vec3::new(0.4, 0.5, 0.6),
+        };
+        let nominal = RateCommand { c_cmd: 9.0, w_des: Vec3::new(0.1, 0.2, 0.3), w_dot_des: Vec3::zeros() };
+        let x = ObsInputs {
+            est: &est,
+            flat: &reference.sample(0.5),
+            reference: &reference,
+            t: 0.5,
+            last_action: &[0.25, -0.5, 0.75, -1.0],
+            nominal: &nominal,
+        };
+        for spec in specs() {
+            let layout = ObsLayout::new(&spec);
+            let space = layout.space();
+            assert_eq!(space.len(), layout.len());
+            assert_eq!((space.low.len(), space.high.len()), (layout.len(), layout.len()));
+            assert_eq!(space.names, layout.names());
+            // Every element is written: none of the NaNs put there first is left.
+            let mut obs = vec![f32::NAN; layout.len()];
+            layout.write(&x, &mut obs);
+            assert!(obs.iter().all(|v| v.is_finite()), "{spec:?}: {obs:?}");
+            for part in layout.parts() {
+                assert_eq!(part.names().len(), part.width(), "{part:?}");
+                let mut out = vec![f32::NAN; part.width()];
+                part.write(&x, &mut out);
+                assert!(out.iter().all(|v| v.is_finite()), "{part:?}: {out:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_default_layout_is_35_values_and_six_d_ctbr_drops_three_and_four() {
+        let default = EnvSpec::default();
+        assert_eq!(ObsLayout::new(&default).len(), 35);
+        let small = EnvSpec { attitude: AttitudeRepr::SixD, action_mode: ActionMode::Ctbr, ..EnvSpec::default() };
+        assert_eq!(ObsLayout::new(&small).len(), 28);
+    }
 }

@@ -10,8 +10,8 @@ use rand_chacha::ChaCha8Rng;
 use crate::control::ControlOutput;
 use crate::env::action::action_space;
 use crate::env::info::{self, StepInfo};
-use crate::env::observation::{self, ObsInputs};
-use crate::env::spaces::{BoxSpace, observation_space};
+use crate::env::observation::{ObsInputs, ObsLayout, observation_space};
+use crate::env::spaces::BoxSpace;
 use crate::env::{EnvSpec, action, randomize, reward};
 use crate::flight::{Flight, StepRecord};
 use crate::scenario::Scenario;
@@ -52,7 +52,7 @@ impl TrackEnv {
     /// before `step`.
     pub fn new(scenario: Arc<Scenario>, seed: u64) -> Self {
         let spec = scenario.env.clone();
-        let obs_len = observation_space(&spec).len();
+        let obs_len = ObsLayout::new(&spec).len();
         Self {
             flight: scenario.flight(),
             max_steps: scenario.total_steps(),
@@ -159,7 +159,7 @@ impl TrackEnv {
             last_action: &self.last_action,
             nominal: &nominal.command,
         };
-        observation::write(&self.spec, &inputs, obs);
+        ObsLayout::new(&self.spec).write(&inputs, obs);
     }
 
     /// The record of the last step taken (state and command at its start) and its reward;
