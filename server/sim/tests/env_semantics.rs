@@ -199,3 +199,65 @@ fn a_crash_terminates_with_the_crash_penalty() {
     assert!(out.crash[0] > 0);
     assert!(out.reward[0] < -50.0);
 }
+
+#[test]
+fn ref_speed_is_the_reference_speed_on_a_circle_and_zero_on_hover() {
+    let speed = 4.0;
+    let text = format!(
+        "name = \"t\"\n[run]\nwarmup = 0.5\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = {speed}\n"
+    );
+    let circle = Arc::new(Scenario::from_toml(&text, "test").expect("valid"));
+    let mut batch = TrackEnvBatch::new(circle.clone(), 2, 0, AutoresetMode::Disabled);
+    let mut out = BatchOutput::default();
+    batch.reset(None, None, &mut out).expect("reset");
+    for k in 0..circle.total_steps() {
+        batch.step(&[0.0; 8], &mut out).expect("step");
+        if k >= circle.warmup_steps() {
+            for v in &out.ref_speed {
+                assert!((v - speed).abs() <= 4.0 * f32::EPSILON * speed, "step {k}: {v} m/s on a {speed} m/s circle");
+            }
+        }
+    }
+
+    let hover = Arc::new(
+        Scenario::from_toml(include_str!("../../../scenarios/hover.toml"), "hover.toml").expect("hover.toml parses"),
+    );
+    let mut batch = TrackEnvBatch::new(hover, 2, 0, AutoresetMode::NextStep);
+    batch.reset(None, None, &mut out).expect("reset");
+    assert_eq!(out.ref_speed, vec![0.0; 2]);
+    for _ in 0..100 {
+        batch.step(&[0.3; 8], &mut out).expect("step");
+        assert_eq!(out.ref_speed, vec![0.0; 2]);
+    }
+}
+
+#[test]
+fn ref_speed_describes_the_time_after_the_step_in_every_autoreset_mode() {
+    // A speed ramp makes the reference speed a function of time, and randomised speeds make it
+    // differ per episode; the column must be each env's |v_ref| at its time after the call, as
+    // `e_p` is (in same-step autoreset: the new episode's first).
+    let ramp = "[trajectory]\nkind = \"circle\"\nradius = 1.8\nramp = { max_speed = 5.0, duration = 1.0 }\n";
+    let text = format!("name = \"t\"\n[run]\nduration = 0.3\n{ramp}[env.randomize]\nspeed_scale = [0.5, 1.0]\n");
+    let s = Arc::new(Scenario::from_toml(&text, "test").expect("valid"));
+    let speeds = |batch: &TrackEnvBatch| -> Vec<f32> {
+        batch.envs().iter().map(|e| e.flight().reference_now().v.norm() as f32).collect()
+    };
+    for mode in [AutoresetMode::NextStep, AutoresetMode::SameStep, AutoresetMode::Disabled] {
+        let mut batch = TrackEnvBatch::new(s.clone(), 3, 5, mode);
+        let mut out = BatchOutput::default();
+        batch.reset(None, None, &mut out).expect("reset");
+        assert_eq!(out.ref_speed, speeds(&batch), "{mode:?}: reset");
+        assert_eq!(out.ref_speed, vec![0.0; 3], "{mode:?}: the ramp starts at rest");
+        let mut resets = 0;
+        for k in 0..3 * s.total_steps() {
+            let ended: Vec<bool> = (0..3).map(|i| out.terminated[i] == 1 || out.truncated[i] == 1).collect();
+            if let Err(e) = batch.step(&[0.2; 12], &mut out) {
+                assert!(matches!(e, EnvError::NeedsReset { .. }), "{e}");
+                batch.reset(None, Some(&ended), &mut out).expect("masked reset");
+            }
+            resets += out.reset_mask.iter().filter(|r| **r == 1).count();
+            assert_eq!(out.ref_speed, speeds(&batch), "{mode:?}: step {k}");
+        }
+        assert!(resets > 0, "{mode:?}: no episode ended");
+    }
+}

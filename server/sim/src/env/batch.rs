@@ -89,6 +89,8 @@ pub struct BatchOutput {
     pub t: Vec<f32>,
     /// True |E_p|, N.
     pub e_p: Vec<f32>,
+    /// The reference's speed |v_ref|, m/s, N (see `StepInfo::ref_speed`).
+    pub ref_speed: Vec<f32>,
     /// Crash code, N (see `StepInfo::crash`).
     pub crash: Vec<u8>,
     /// Privileged truth, N x 10.
@@ -115,7 +117,8 @@ struct EnvOut {
 /// `obs` and `final_obs`, and one entry of every per-env column).
 pub(crate) fn batch_bytes_per_env(obs_len: usize) -> usize {
     use std::mem::size_of;
-    let f32s = 2 * obs_len + 1 + 1 + 1 + 10 + 4; // obs, final_obs, reward, t, e_p, privileged, command
+    // obs, final_obs, reward, t, e_p, ref_speed, privileged, command
+    let f32s = 2 * obs_len + 1 + 1 + 1 + 1 + 10 + 4;
     let u8s = 6; // terminated, truncated, crash, final_mask, reset_mask, and the batch's `ended`
     size_of::<TrackEnv>() + size_of::<EnvOut>() + f32s * size_of::<f32>() + u8s
 }
@@ -173,6 +176,7 @@ impl TrackEnvBatch {
         out.truncated.resize(n, 0);
         out.t.resize(n, 0.0);
         out.e_p.resize(n, 0.0);
+        out.ref_speed.resize(n, 0.0);
         out.crash.resize(n, 0);
         out.privileged.resize(n * 10, 0.0);
         out.command.resize(n * 4, 0.0);
@@ -301,6 +305,7 @@ fn step_one(
 fn write_info(out: &mut BatchOutput, i: usize, info: &StepInfo) {
     out.t[i] = info.t;
     out.e_p[i] = info.e_p;
+    out.ref_speed[i] = info.ref_speed;
     out.crash[i] = info.crash;
     out.privileged[i * 10..(i + 1) * 10].copy_from_slice(&info.privileged);
     out.command[i * 4..(i + 1) * 4].copy_from_slice(&info.command);

@@ -1,6 +1,6 @@
 //! The step's information besides observation and reward (gym-pybullet-drones'
-//! `_computeInfo`): simulated time, the true tracking error, the crash code, the privileged
-//! truth for asymmetric critics, and the rate command the step sent.
+//! `_computeInfo`): simulated time, the true tracking error, the reference's speed, the crash
+//! code, the privileged truth for asymmetric critics, and the rate command the step sent.
 
 use crate::Crash;
 use crate::control::RateCommand;
@@ -18,6 +18,9 @@ pub struct StepInfo {
     pub t: f32,
     /// True |E_p| after the step, m.
     pub e_p: f32,
+    /// The reference's own speed |v_ref| at `t`, from its flat output, m/s (not the
+    /// vehicle's speed, and not estimated from the observation's look-aheads).
+    pub ref_speed: f32,
     /// 0 no crash, 1 ground, 2 out of bounds, 3 position error, 4 diverged.
     pub crash: u8,
     /// True plant parameters and wind, in `PRIVILEGED_NAMES` order.
@@ -55,6 +58,7 @@ impl StepInfo {
         StepInfo {
             t: plant.time() as f32,
             e_p: (s.p - flat.p).norm() as f32,
+            ref_speed: flat.v.norm() as f32,
             crash: crash_code(flight.crashed()),
             privileged,
             command: [0.0; 4],
