@@ -3,8 +3,8 @@
 
 use crate::control::RateCommand;
 use crate::env::spaces::BoxSpace;
-use crate::env::{ActionMode, EnvSpec};
 use crate::frames::Vec3;
+use crate::scenario::{ActionMode, EnvSpec};
 use crate::vehicle::VehicleParams;
 
 /// The action space: four elements in [-1, 1] whatever the mode.

@@ -3,7 +3,7 @@
 
 mod action;
 mod batch;
-mod config;
+mod cost;
 mod info;
 mod observation;
 mod randomize;
@@ -12,10 +12,12 @@ mod spaces;
 mod track_env;
 
 pub use action::action_space;
-pub(crate) use batch::batch_bytes_per_env;
 pub use batch::{AutoresetMode, BatchOutput, EnvError, TrackEnvBatch};
-pub use config::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
 pub use info::{PRIVILEGED_NAMES, StepInfo};
 pub use observation::{ObsLayout, ObsPart, observation_space};
 pub use spaces::BoxSpace;
 pub use track_env::{StepResult, TrackEnv};
+
+/// The `[env]` section's types, defined with the rest of the scenario (`scenario::env_spec`)
+/// and re-exported here so that `env::EnvSpec` and the like keep working.
+pub use crate::scenario::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};

@@ -5,7 +5,7 @@
 
 use crate::control::{Estimate, RateCommand};
 use crate::env::spaces::BoxSpace;
-use crate::env::{ActionMode, AttitudeRepr, EnvSpec};
+use crate::scenario::{ActionMode, AttitudeRepr, EnvSpec};
 use crate::trajectory::{FlatOutput, Reference};
 
 const AXES: [&str; 3] = ["x", "y", "z"];

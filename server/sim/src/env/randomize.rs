@@ -3,8 +3,8 @@
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::env::Randomize;
 use crate::plant::PlantParams;
+use crate::scenario::Randomize;
 use crate::trajectory::DEFAULT_SPEED;
 use crate::trajectory::PathSpec;
 

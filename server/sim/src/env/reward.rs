@@ -1,7 +1,7 @@
 //! The reward of a step (gym-pybullet-drones' `_computeReward`). Change the reward here.
 
-use crate::env::RewardWeights;
 use crate::plant::State;
+use crate::scenario::RewardWeights;
 use crate::trajectory::FlatOutput;
 
 /// The reward of one control step, weights `w`:

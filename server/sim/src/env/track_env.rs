@@ -12,9 +12,9 @@ use crate::env::action::action_space;
 use crate::env::info::{self, StepInfo};
 use crate::env::observation::{ObsInputs, ObsLayout, observation_space};
 use crate::env::spaces::BoxSpace;
-use crate::env::{EnvSpec, action, randomize, reward};
+use crate::env::{action, randomize, reward};
 use crate::flight::{Flight, StepRecord};
-use crate::scenario::Scenario;
+use crate::scenario::{EnvSpec, Scenario};
 use crate::trajectory::FlatOutput;
 
 /// What one step returns besides the observation.

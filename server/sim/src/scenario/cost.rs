@@ -1,7 +1,8 @@
 //! What one env of a scenario costs, so that a server can cap a request before building it.
+//! [`Scenario::cost`] itself is computed in `env::cost`, which knows what an env holds, so
+//! that the scenario does not depend on its runtime consumer.
 
 use super::Scenario;
-use crate::trajectory::PathSpec;
 
 /// The work and memory of one env of a scenario. A server multiplies each by the number of
 /// envs a request asks for and compares the product against its caps. Validation already
@@ -32,23 +33,5 @@ impl Scenario {
     /// number of envs, it is the CPU cost of one step request in RK4 steps.
     pub fn physics_steps_per_control_step(&self) -> u64 {
         crate::plant::physics_steps(1.0 / self.control_hz, self.plant.rate_loop.rate_hz) as u64
-    }
-
-    /// The work and memory of one env of this scenario (see [`ScenarioCost`]).
-    pub fn cost(&self) -> ScenarioCost {
-        let obs_len = crate::env::observation_space(&self.env).len();
-        let horizons = self.env.horizons.len() * size_of::<f64>();
-        let sinusoids = match &self.path {
-            PathSpec::Random(spec) => 3 * spec.terms * crate::trajectory::RANDOM_TERM_BYTES,
-            PathSpec::Hover(_) | PathSpec::Circle(_) | PathSpec::Lemniscate(_) => 0,
-        };
-        let latency = self.env.randomize.latency.map_or(self.plant.latency, |[_, hi]| hi.max(self.plant.latency));
-        let queue = crate::plant::latency_queue_bytes(latency, self.control_hz);
-        let bytes = crate::env::batch_bytes_per_env(obs_len) + horizons + sinusoids + queue;
-        ScenarioCost {
-            physics_steps_per_control_step: self.physics_steps_per_control_step(),
-            control_steps_per_episode: self.total_steps() as u64,
-            bytes_per_env: bytes as u64,
-        }
     }
 }

@@ -10,10 +10,12 @@
 
 pub mod bounds;
 mod cost;
+mod env_spec;
 mod error;
 mod schema;
 
 pub use cost::ScenarioCost;
+pub use env_spec::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
 pub use error::ScenarioError;
 pub use schema::{ControllerSpec, ControllerVariant, PlantPreset, PlantSpec, RunSpec, ScenarioFile};
 
@@ -23,7 +25,6 @@ use bounds::{self as b, Limit};
 
 use crate::control::{ControllerParams, DragCoefficients};
 use crate::crash::CrashLimits;
-use crate::env::EnvSpec;
 use crate::flight::Flight;
 use crate::plant::PlantParams;
 use crate::trajectory::{HeadingSpec, PathSpec, Reference, TrajectoryError};

@@ -4,9 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::EnvSpec;
 use crate::control::{DragCoefficients, Gains};
 use crate::crash::CrashLimits;
-use crate::env::EnvSpec;
 use crate::plant::{Actuation, DragModel, NoiseParams, RateLoopParams, WindParams};
 use crate::trajectory::{HeadingSpec, PathSpec};
 use crate::vehicle::VehicleParams;

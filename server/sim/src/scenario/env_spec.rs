@@ -1,9 +1,10 @@
 //! The `[env]` section of a scenario: how the simulation is exposed as an RL environment.
+//! These are data, validated beside their types; the `env` module is their runtime consumer.
 
 use serde::{Deserialize, Serialize};
 
-use crate::scenario::Invalid;
-use crate::scenario::bounds as b;
+use super::Invalid;
+use super::bounds as b;
 
 /// How an action becomes a rate command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
