@@ -1,14 +1,23 @@
 //! The simulation as a reinforcement-learning environment (no network code): observation,
 //! action modes, reward, episode end, domain randomisation, and batches of envs.
 
+mod action;
 mod batch;
-mod config;
+mod cost;
+mod info;
+mod observation;
 mod randomize;
+mod reward;
 mod spaces;
 mod track_env;
 
-pub(crate) use batch::batch_bytes_per_env;
+pub use action::action_space;
 pub use batch::{AutoresetMode, BatchOutput, EnvError, TrackEnvBatch};
-pub use config::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
-pub use spaces::{BoxSpace, action_space, observation_space};
-pub use track_env::{PRIVILEGED_NAMES, StepInfo, StepResult, TrackEnv};
+pub use info::{PRIVILEGED_NAMES, StepInfo};
+pub use observation::{ObsLayout, ObsPart, observation_space};
+pub use spaces::BoxSpace;
+pub use track_env::{StepResult, TrackEnv};
+
+/// The `[env]` section's types, defined with the rest of the scenario (`scenario::env_spec`)
+/// and re-exported here so that `env::EnvSpec` and the like keep working.
+pub use crate::scenario::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
