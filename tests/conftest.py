@@ -16,6 +16,7 @@ from typing import Any
 import pytest
 
 import quadzen
+from quadzen import _wire
 
 BINARY = os.environ.get("QUADZEN_SERVER") or quadzen.find_server_binary()
 
@@ -128,3 +129,25 @@ def conn(server: Server) -> Iterator[quadzen.Connection]:
     c = server.connect()
     yield c
     c.close()
+
+
+def forged_batch_reply(obs_len: int) -> bytes:
+    """A well-formed step reply of one env whose values no flight produces (obs all 42)."""
+    return _wire.encode(
+        "BatchReply",
+        num_envs=1,
+        obs_len=obs_len,
+        obs=[42.0] * obs_len,
+        reward=[1000.0],
+        terminated=[0],
+        truncated=[0],
+        t=[0.0],
+        e_p=[0.0],
+        ref_speed=[0.0],
+        crash=[0],
+        privileged=[0.0] * 10,
+        command=[0.0] * 4,
+        final_obs=[],
+        final_mask=[],
+        reset_mask=[0],
+    )

@@ -7,7 +7,6 @@ the documented configuration is the tested one. All traffic stays on 127.0.0.1."
 from __future__ import annotations
 
 import json
-import struct
 import subprocess
 import time
 import uuid
@@ -25,7 +24,7 @@ import quadzen
 from quadzen import _wire, security
 from quadzen.env import TrackEnv
 
-from conftest import BINARY, free_port
+from conftest import BINARY, forged_batch_reply, free_port
 from tls import Authority, CertKey, openssl_version
 
 CONFIGS = Path(__file__).resolve().parents[1] / "docs" / "security"
@@ -427,31 +426,6 @@ def test_usrpwd_a_refused_login_raises_authentication_failed_naming_what_to_chec
 
 
 # -- access control: nobody but the server answers ------------------------------------------------
-
-
-def forged_batch_reply(obs_len: int) -> bytes:
-    """A well-formed step reply of one env whose values no flight produces (obs all 42)."""
-
-    def vec(dtype: str, values: list[float]) -> bytes:
-        return struct.pack("<Q", len(values)) + np.asarray(values, dtype).tobytes()
-
-    return b"".join(
-        [
-            struct.pack("<II", 1, obs_len),
-            vec("<f4", [42.0] * obs_len),
-            vec("<f4", [1000.0]),
-            vec("u1", [0]),
-            vec("u1", [0]),
-            vec("<f4", [0.0]),
-            vec("<f4", [0.0]),
-            vec("u1", [0]),
-            vec("<f4", [0.0] * 10),
-            vec("<f4", [0.0] * 4),
-            vec("<f4", []),
-            vec("u1", []),
-            vec("u1", [0]),
-        ]
-    )
 
 
 @dataclass

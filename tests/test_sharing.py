@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import struct
 import subprocess
 import sys
 import textwrap
@@ -27,7 +26,7 @@ from quadzen.codes import ErrorCode
 from quadzen.env import TrackEnv
 from quadzen.vector import TrackVectorEnv
 
-from conftest import BINARY, Server, free_port, start_server
+from conftest import BINARY, Server, forged_batch_reply, free_port, start_server
 
 
 def raw_session(server: Server) -> Any:
@@ -147,28 +146,8 @@ def test_a_restarted_server_never_serves_an_old_clients_handle(own_server: Serve
 # -- 2. pinning -----------------------------------------------------------------------------
 
 
-def forged_batch_reply() -> bytes:
-    """A well-formed batch reply of one env whose values no flight produces."""
-    n, d = 1, 35
-    return b"".join(
-        [
-            struct.pack("<II", n, d),
-            struct.pack("<Q", d) + np.full(d, 42, "<f4").tobytes(),
-            struct.pack("<Q", 1) + np.array([1000], "<f4").tobytes(),
-            *(struct.pack("<Q", 1) + b"\x00" for _ in range(2)),
-            *(struct.pack("<Q", 1) + np.zeros(1, "<f4").tobytes() for _ in range(2)),
-            struct.pack("<Q", 1) + b"\x00",
-            struct.pack("<Q", 10) + np.zeros(10, "<f4").tobytes(),
-            struct.pack("<Q", 4) + np.zeros(4, "<f4").tobytes(),
-            struct.pack("<Q", 0),
-            struct.pack("<Q", 0),
-            struct.pack("<Q", 1) + b"\x00",
-        ]
-    )
-
-
 def test_the_forged_reply_decodes_so_only_pinning_stops_it() -> None:
-    r = _wire.decode_batch_reply(forged_batch_reply())
+    r = _wire.decode_batch_reply(forged_batch_reply(35))
     assert r.obs[0] == 42 and r.reward[0] == 1000
 
 
@@ -179,7 +158,7 @@ def test_forged_replies_from_another_participant_are_never_accepted(server: Serv
 
     def answer(query: Any) -> None:
         seen.append(1)
-        query.reply(query.key_expr, forged_batch_reply())
+        query.reply(query.key_expr, forged_batch_reply(35))
 
     queryable = rogue.declare_queryable(f"quadzen/v1/{server.server_id}/step", answer)
     try:

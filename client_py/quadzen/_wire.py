@@ -214,14 +214,10 @@ def _writer(fmt: Any) -> _Write:
     raise WireError(f"the protocol schema uses a format this client cannot write: {fmt!r}")
 
 
-def _encoder(name: str) -> Callable[..., bytes]:
-    """An encoder of request ``name`` taking every field but ``version`` by keyword."""
-    fields = _fields(name)
-    if not fields or fields[0][0] != "version":
-        raise WireError(f"the protocol schema's {name} does not start with its version")
-    writers = [(n, _writer(fmt)) for n, fmt in fields[1:]]
+def _message_encoder(name: str, head: bytes = b"") -> Callable[..., bytes]:
+    """An encoder of message ``name`` taking its fields by keyword (after ``head``)."""
+    writers = [(n, _writer(fmt)) for n, fmt in _fields(name)[(1 if head else 0) :]]
     names = [n for n, _ in writers]
-    head = _U32.pack(PROTOCOL_VERSION)
 
     def encode(**values: Any) -> bytes:
         parts: list[Any] = [head]
@@ -235,6 +231,20 @@ def _encoder(name: str) -> Callable[..., bytes]:
         return b"".join(parts)
 
     return encode
+
+
+def _encoder(name: str) -> Callable[..., bytes]:
+    """An encoder of request ``name`` taking every field but ``version`` by keyword."""
+    fields = _fields(name)
+    if not fields or fields[0][0] != "version":
+        raise WireError(f"the protocol schema's {name} does not start with its version")
+    return _message_encoder(name, _U32.pack(PROTOCOL_VERSION))
+
+
+def encode(name: str, **values: Any) -> bytes:
+    """Any message of the schema from its fields, e.g. a reply (for tests and fuzzers; the
+    client itself only encodes requests, with the ``encode_*`` functions below)."""
+    return _message_encoder(name)(**values)
 
 
 def _check_codes() -> None:
