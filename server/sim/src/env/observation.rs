@@ -5,6 +5,7 @@
 
 use crate::control::{Estimate, RateCommand};
 use crate::env::spaces::BoxSpace;
+use crate::frames::Vec3;
 use crate::scenario::{ActionMode, AttitudeRepr, EnvSpec};
 use crate::trajectory::{FlatOutput, Reference};
 
@@ -93,34 +94,48 @@ impl ObsPart {
         }
     }
 
-    /// Writes the part's values of `x` into `out`, `width()` long.
-    fn write(&self, x: &ObsInputs<'_>, out: &mut [f32]) {
+    /// Writes the part's values of `x` at `w`'s position, `width()` of them.
+    fn write(&self, x: &ObsInputs<'_>, w: &mut Cursor<'_>) {
         match self {
-            Self::PosErr => put(out, (x.est.p - x.flat.p).iter().copied()),
-            Self::VelErr => put(out, (x.est.v - x.flat.v).iter().copied()),
+            Self::PosErr => w.put3(&(x.est.p - x.flat.p)),
+            Self::VelErr => w.put3(&(x.est.v - x.flat.v)),
             Self::Rotation(repr) => {
                 let r = x.est.q.to_rotation_matrix().into_inner();
                 let cols = rotation_columns(*repr);
-                put(out, (0..3).flat_map(|row| (0..cols).map(move |col| r[(row, col)])));
+                for row in 0..3 {
+                    for col in 0..cols {
+                        w.put(r[(row, col)]);
+                    }
+                }
             }
-            Self::BodyRate => put(out, x.est.w.iter().copied()),
-            Self::RefAhead(h) => put(out, (x.reference.sample(x.t + h).p - x.est.p).iter().copied()),
-            Self::LastAction => put(out, x.last_action.iter().map(|a| f64::from(*a))),
+            Self::BodyRate => w.put3(&x.est.w),
+            Self::RefAhead(h) => w.put3(&(x.reference.sample(x.t + h).p - x.est.p)),
+            Self::LastAction => x.last_action.iter().for_each(|a| w.put(f64::from(*a))),
             Self::Nominal => {
-                put(out, std::iter::once(x.nominal.c_cmd).chain(x.nominal.w_des.iter().copied()));
+                w.put(x.nominal.c_cmd);
+                w.put3(&x.nominal.w_des);
             }
         }
     }
 }
 
-/// Writes `values` into `out` as f32, one per element.
-fn put(out: &mut [f32], values: impl Iterator<Item = f64>) {
-    let mut n = 0;
-    for (o, v) in out.iter_mut().zip(values) {
-        *o = v as f32;
-        n += 1;
+/// Writes values into an observation buffer one after another, as f32.
+struct Cursor<'o> {
+    obs: &'o mut [f32],
+    k: usize,
+}
+
+impl Cursor<'_> {
+    #[inline]
+    fn put(&mut self, x: f64) {
+        self.obs[self.k] = x as f32;
+        self.k += 1;
     }
-    debug_assert_eq!(n, out.len(), "a part wrote fewer values than its width");
+
+    #[inline]
+    fn put3(&mut self, v: &Vec3) {
+        v.iter().for_each(|x| self.put(*x));
+    }
 }
 
 /// The observation's layout for an `[env]` section: its parts in order.
@@ -174,13 +189,9 @@ impl<'a> ObsLayout<'a> {
 
     /// Writes the observation of `x` into `obs`, `len()` long. No allocation.
     pub(crate) fn write(&self, x: &ObsInputs<'_>, obs: &mut [f32]) {
-        let mut rest = obs;
-        self.parts().for_each(|part| {
-            let (head, tail) = std::mem::take(&mut rest).split_at_mut(part.width());
-            part.write(x, head);
-            rest = tail;
-        });
-        debug_assert!(rest.is_empty(), "the observation buffer is longer than the layout");
+        let mut w = Cursor { obs, k: 0 };
+        self.parts().for_each(|part| part.write(x, &mut w));
+        debug_assert_eq!(w.k, w.obs.len(), "the observation buffer's length is not the layout's");
     }
 }
 
@@ -192,7 +203,7 @@ pub fn observation_space(spec: &EnvSpec) -> BoxSpace {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::frames::{Quat, Vec3};
+    use crate::frames::Quat;
 
     fn specs() -> Vec<EnvSpec> {
         let mut out = Vec::new();
@@ -238,7 +249,9 @@ mod tests {
             for part in layout.parts() {
                 assert_eq!(part.names().len(), part.width(), "{part:?}");
                 let mut out = vec![f32::NAN; part.width()];
-                part.write(&x, &mut out);
+                let mut w = Cursor { obs: &mut out, k: 0 };
+                part.write(&x, &mut w);
+                assert_eq!(w.k, part.width(), "{part:?} wrote {} values", w.k);
                 assert!(out.iter().all(|v| v.is_finite()), "{part:?}: {out:?}");
             }
         }
