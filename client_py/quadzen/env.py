@@ -103,18 +103,11 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
 
     ## Observation Space
 
-    ``Box(-inf, inf, (D,), float32)``; element names are in ``observation_names``. With the
-    default ``[env]`` (rotation matrix, horizons 0.1, 0.3, 0.6 s, residual mode), D = 35:
-
-    | index | name | unit |
-    |---|---|---|
-    | 0-2 | ``pos_err_x..z``: estimated p - p_ref (world) | m |
-    | 3-5 | ``vel_err_x..z``: estimated v - v_ref (world) | m/s |
-    | 6-14 | ``rot_00..rot_22``: R = world_from_body, row-major (``six_d``: 6 entries) | - |
-    | 15-17 | ``w_x..z``: estimated body rates | rad/s |
-    | 18-26 | ``ref_<h>s_x..z``: p_ref(t + h) - p for each horizon h (world) | m |
-    | 27-30 | ``last_action_0..3`` | - |
-    | 31-34 | ``nominal_c_cmd``, ``nominal_w_x..z``: baseline command (residual only) | m/s^2, rad/s |
+    ``Box(-inf, inf, (D,), float32)``; the server names every element in
+    ``observation_names``. With the default ``[env]`` (rotation matrix, horizons 0.1, 0.3,
+    0.6 s, residual mode), D = 35: position and velocity errors, the attitude, body rates, the
+    reference ahead at each horizon, the last action and the baseline's command.
+    ``docs/observation.md`` has the table (checked against the server's layout by a test).
 
     ## Rewards
 
