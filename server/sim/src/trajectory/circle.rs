@@ -1,10 +1,12 @@
 //! A circle in one of three axis-aligned planes, as a function of its phase angle
-//! (P §VII-B, notes §5).
+//! (P §VII-B, notes §5); and `kind = "circle"`, the spec it is built from.
 
 use serde::{Deserialize, Serialize};
 
-use super::phase::Jet;
+use super::phase::{Direction, Jet, PhaseLaw, RampSpec, phase_law};
+use super::spec::{CENTER_KEYS, TrajectoryError, default_center, point, within};
 use crate::frames::Vec3;
+use crate::scenario::bounds as b;
 
 /// The plane a circle lies in, given by two orthonormal in-plane axes `(u, w)`; the phase
 /// angle is measured from `u` towards `w`.
@@ -60,9 +62,88 @@ impl Circle {
     }
 }
 
+/// `kind = "circle"`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CircleSpec {
+    /// Centre, m (default `[0, 0, 2]`).
+    pub center: [f64; 3],
+    /// Radius, m (> 0, default 1.8 as in P §VII-B).
+    pub radius: f64,
+    /// Constant speed along the path, m/s (> 0). Default 4.0 (P §VII-B) when `ramp` is absent;
+    /// must be absent when `ramp` is given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
+    /// The circle's plane (default horizontal).
+    pub plane: Plane,
+    /// Sense of travel (default counter-clockwise).
+    pub direction: Direction,
+    /// Phase angle at t = 0, rad, measured from the plane's first axis towards its second
+    /// (default 0).
+    pub phase: f64,
+    /// Speed ramp instead of a constant speed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ramp: Option<RampSpec>,
+}
+
+impl Default for CircleSpec {
+    fn default() -> Self {
+        Self {
+            center: default_center(),
+            radius: 1.8,
+            speed: None,
+            plane: Plane::default(),
+            direction: Direction::default(),
+            phase: 0.0,
+            ramp: None,
+        }
+    }
+}
+
+impl CircleSpec {
+    /// Checks every field and builds the circle and the phase law it is flown with.
+    pub(crate) fn build(&self) -> Result<(Circle, PhaseLaw), TrajectoryError> {
+        let center = point(&CENTER_KEYS, &b::CENTER, self.center)?;
+        let radius = within(&b::RADIUS, self.radius)?;
+        let phase = within(&b::PHASE, self.phase)?;
+        let circle = Circle::new(center, radius, self.plane);
+        // The speed along a circle is r |theta'|.
+        let law = phase_law(self.speed, self.ramp, phase, self.direction.sign() / radius)?;
+        Ok((circle, law))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The keys of a `[trajectory]` table of kind `circle`, without the `kind`.
+    fn spec(text: &str) -> CircleSpec {
+        match toml::from_str(text) {
+            Ok(spec) => spec,
+            Err(err) => panic!("should parse: {err}"),
+        }
+    }
+
+    #[test]
+    fn spec_parses_ramp_inline_table_with_defaults() {
+        let spec = spec("ramp = { max_speed = 3.0 }\n");
+        assert_eq!(spec.ramp, Some(RampSpec { max_speed: 3.0, duration: 30.0 }));
+        assert_eq!(spec.speed, None);
+    }
+
+    #[test]
+    fn spec_negative_radius_fails_naming_trajectory_radius() {
+        let err = match spec("radius = -1.0\n").build() {
+            Ok(built) => panic!("should fail, built {built:?}"),
+            Err(err) => err,
+        };
+        assert!(matches!(err, TrajectoryError::InvalidValue { key: "trajectory.radius", value: -1.0, .. }));
+        let message = err.to_string();
+        assert!(message.contains("trajectory.radius"), "{message}");
+        assert!(message.contains("-1"), "{message}");
+        assert!(message.contains("> 0"), "{message}");
+    }
 
     #[test]
     fn plane_axes_are_orthonormal() {

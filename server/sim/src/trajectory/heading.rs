@@ -1,12 +1,17 @@
-//! The heading flat output psi(t) (P (9)) and its first two derivatives.
+//! The heading flat output psi(t) (P (9)) and its first two derivatives; and the `[heading]`
+//! table, the spec it is built from.
 
+use serde::{Deserialize, Serialize};
+
+use super::spec::{TrajectoryError, within};
 use crate::frames::Vec3;
+use crate::scenario::bounds as b;
 
 /// Below this horizontal speed (m/s) the velocity heading is undefined in practice (atan2 of
 /// noise), so [`Heading::Velocity`] falls back to psi = 0 with zero derivatives.
 pub(crate) const MIN_HEADING_SPEED: f64 = 1e-3;
 
-/// How the heading is chosen; validated values (see `HeadingSpec` in `spec.rs`).
+/// How the heading is chosen; validated values (see [`HeadingSpec`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum Heading {
     /// A fixed heading, rad.
@@ -63,6 +68,51 @@ fn along_velocity(v: &Vec3, a: &Vec3, j: &Vec3) -> HeadingJet {
     let n_dot = v.x * j.y - v.y * j.x;
     let d_dot = 2.0 * (v.x * a.x + v.y * a.y);
     HeadingJet { psi: v.y.atan2(v.x), psi_dot: n / d, psi_ddot: (n_dot * d - n * d_dot) / (d * d) }
+}
+
+/// The heading, as read from the `[heading]` table (tag `kind`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum HeadingSpec {
+    /// A fixed heading.
+    Constant {
+        /// Heading, rad (default 0).
+        #[serde(default)]
+        psi: f64,
+    },
+    /// A constant heading rate: `psi = psi0 + rate t`, not wrapped.
+    Rate {
+        /// Heading at t = 0, rad (default 0).
+        #[serde(default)]
+        psi0: f64,
+        /// Heading rate, rad/s (required).
+        rate: f64,
+    },
+    /// Along the horizontal velocity, `psi = atan2(v_y, v_x)`. While the horizontal speed is
+    /// below 1e-3 m/s (hover, the start of a ramp, the top of a vertical circle) the heading
+    /// is 0 with zero derivatives, so it jumps there. (An empty struct variant so that unknown
+    /// keys are rejected as for the others.)
+    Velocity {},
+}
+
+impl Default for HeadingSpec {
+    /// A constant heading of 0.
+    fn default() -> Self {
+        HeadingSpec::Constant { psi: 0.0 }
+    }
+}
+
+impl HeadingSpec {
+    /// Validates the heading.
+    pub(crate) fn build(&self) -> Result<Heading, TrajectoryError> {
+        Ok(match *self {
+            HeadingSpec::Constant { psi } => Heading::Constant { psi: within(&b::PSI, psi)? },
+            HeadingSpec::Rate { psi0, rate } => {
+                Heading::Rate { psi0: within(&b::PSI0, psi0)?, rate: within(&b::HEADING_RATE, rate)? }
+            }
+            HeadingSpec::Velocity {} => Heading::Velocity,
+        })
+    }
 }
 
 #[cfg(test)]

@@ -1,9 +1,14 @@
-//! The horizontal Gerono lemniscate of P §VII-B, as a function of its phase `phi`.
+//! The horizontal Gerono lemniscate of P §VII-B, as a function of its phase `phi`; and
+//! `kind = "lemniscate"`, the spec it is built from.
 
 use std::f64::consts::SQRT_2;
 
-use super::phase::Jet;
+use serde::{Deserialize, Serialize};
+
+use super::phase::{Jet, PhaseLaw, RampSpec, phase_law};
+use super::spec::{CENTER_KEYS, TrajectoryError, default_center, point, within};
 use crate::frames::Vec3;
+use crate::scenario::bounds as b;
 
 /// `x = a cos(phi)`, `y = a sin(phi) cos(phi) = (a/2) sin(2 phi)` about a centre, in the
 /// horizontal plane (P §VII-B uses a = 2 and phi = sqrt(2) t).
@@ -41,6 +46,43 @@ impl Lemniscate {
             Vec3::new(a * s1, -4.0 * a * c2, 0.0),
             Vec3::new(a * c1, 8.0 * a * s2, 0.0),
         ])
+    }
+}
+
+/// `kind = "lemniscate"`: `x = a cos(phi)`, `y = a sin(phi) cos(phi)` about `center`, in the
+/// horizontal plane, with `phi` increasing from 0 at t = 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LemniscateSpec {
+    /// Centre, m (default `[0, 0, 2]`).
+    pub center: [f64; 3],
+    /// Half-width `a`, m (> 0, default 2.0 as in P §VII-B).
+    pub size: f64,
+    /// Maximum speed along the path (reached at the crossing), m/s (> 0). Default 4.0, which
+    /// with size 2 gives the paper's phi = sqrt(2) t; must be absent when `ramp` is given.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
+    /// Ramp of the maximum speed instead of a constant one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ramp: Option<RampSpec>,
+}
+
+impl Default for LemniscateSpec {
+    fn default() -> Self {
+        Self { center: default_center(), size: 2.0, speed: None, ramp: None }
+    }
+}
+
+impl LemniscateSpec {
+    /// Checks every field and builds the curve and the phase law it is flown with.
+    pub(crate) fn build(&self) -> Result<(Lemniscate, PhaseLaw), TrajectoryError> {
+        let center = point(&CENTER_KEYS, &b::CENTER, self.center)?;
+        let size = within(&b::SIZE, self.size)?;
+        let curve = Lemniscate::new(center, size);
+        // `speed` is the maximum speed, a sqrt(2) |phi'| (P §VII-B: a = 2, speed 4 gives
+        // phi' = sqrt(2)).
+        let law = phase_law(self.speed, self.ramp, 0.0, 1.0 / curve.max_speed_per_phase_rate())?;
+        Ok((curve, law))
     }
 }
 

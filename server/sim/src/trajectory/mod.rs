@@ -15,14 +15,15 @@ mod random;
 mod reference;
 mod spec;
 
+pub(crate) use phase::DEFAULT_SPEED;
 pub(crate) use random::TERM_BYTES as RANDOM_TERM_BYTES;
-pub(crate) use spec::DEFAULT_SPEED;
 
-pub use circle::Plane;
+pub use circle::{CircleSpec, Plane};
 pub use flat_output::FlatOutput;
-pub use phase::Direction;
+pub use heading::HeadingSpec;
+pub use hover::HoverSpec;
+pub use lemniscate::LemniscateSpec;
+pub use phase::{Direction, RampSpec};
+pub use random::{MAX_RANDOM_TERMS, RandomSpec};
 pub use reference::Reference;
-pub use spec::{
-    CircleSpec, HeadingSpec, HoverSpec, LemniscateSpec, MAX_RANDOM_TERMS, PathSpec, RampSpec, RandomSpec,
-    TrajectoryError,
-};
+pub use spec::{PathSpec, TrajectoryError};

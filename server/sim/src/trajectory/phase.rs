@@ -7,7 +7,9 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::spec::{TrajectoryError, within};
 use crate::frames::Vec3;
+use crate::scenario::bounds as b;
 
 /// Sense of travel along a closed path: the sign of the phase rate.
 ///
@@ -112,6 +114,54 @@ impl PhaseLaw {
         match *self {
             PhaseLaw::Constant { rate, .. } if rate != 0.0 => Some(std::f64::consts::TAU / rate.abs()),
             _ => None,
+        }
+    }
+}
+
+/// A linear speed ramp from 0 (P Fig. 6–7: 0 to 5 m/s in 30 s, the defaults): the `ramp` key
+/// of the closed paths, checked and turned into a phase law by `phase_law`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RampSpec {
+    /// Speed reached at the end of the ramp, m/s (> 0); for the lemniscate, its maximum speed
+    /// along the path.
+    pub max_speed: f64,
+    /// Ramp duration, s (> 0). The speed holds at `max_speed` afterwards.
+    pub duration: f64,
+}
+
+impl Default for RampSpec {
+    fn default() -> Self {
+        Self { max_speed: 5.0, duration: 30.0 }
+    }
+}
+
+/// Default constant speed for the circle and the lemniscate, m/s (P §VII-B).
+pub(crate) const DEFAULT_SPEED: f64 = 4.0;
+
+/// The phase law for a constant `speed` or a `ramp` (the keys of the same names in a closed
+/// path's spec), where `rate_per_speed` converts a speed (m/s) into a signed phase rate
+/// (rad/s).
+pub(super) fn phase_law(
+    speed: Option<f64>,
+    ramp: Option<RampSpec>,
+    theta0: f64,
+    rate_per_speed: f64,
+) -> Result<PhaseLaw, TrajectoryError> {
+    match (speed, ramp) {
+        (Some(_), Some(_)) => Err(TrajectoryError::Conflict {
+            first: "trajectory.speed",
+            second: "trajectory.ramp",
+            hint: "give a constant speed or a ramp, not both",
+        }),
+        (speed, None) => {
+            let speed = within(&b::SPEED, speed.unwrap_or(DEFAULT_SPEED))?;
+            Ok(PhaseLaw::Constant { theta0, rate: speed * rate_per_speed })
+        }
+        (None, Some(ramp)) => {
+            let max_speed = within(&b::RAMP_MAX_SPEED, ramp.max_speed)?;
+            let duration = within(&b::RAMP_DURATION, ramp.duration)?;
+            Ok(PhaseLaw::Ramp { theta0, rate_max: max_speed * rate_per_speed, duration })
         }
     }
 }

@@ -1,5 +1,6 @@
 //! A random smooth trajectory for RL training: per axis, a sum of sinusoids about a centre,
-//! drawn from a seeded RNG and scaled to guaranteed speed and acceleration bounds.
+//! drawn from a seeded RNG and scaled to guaranteed speed and acceleration bounds; and
+//! `kind = "random"`, the spec it is drawn from.
 //!
 //! Reproducibility: the draw uses `ChaCha8Rng::seed_from_u64(seed)` and a fixed draw order
 //! (axis x, y, z; per axis term by term: period, amplitude weight, phase), so the same seed and
@@ -10,11 +11,18 @@ use std::f64::consts::TAU;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use super::phase::Jet;
+use super::spec::{CENTER_KEYS, TrajectoryError, default_center, point, within};
 use crate::frames::Vec3;
+use crate::scenario::bounds as b;
 
-/// The parameters of a draw, already validated (see `RandomSpec` in `spec.rs`).
+/// Largest accepted `trajectory.terms`: far more than a smooth training signal needs, and it
+/// bounds the per-sample cost.
+pub const MAX_RANDOM_TERMS: usize = 64;
+
+/// The parameters of a draw, already validated (see [`RandomSpec::validate`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct RandomParams {
     /// Centre the sinusoids oscillate about, m.
@@ -136,6 +144,92 @@ impl RandomSines {
             }
         }
         jet
+    }
+}
+
+/// `kind = "random"`: per axis a sum of `terms` sinusoids about `center`, drawn from `seed`.
+///
+/// The same seed with the same spec always gives the identical trajectory. The position stays
+/// in the box `center +- extent`, and the speed and acceleration never exceed `v_max` and
+/// `a_max` (amplitudes are scaled down together until guaranteed bounds hold).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RandomSpec {
+    /// Centre, m (default `[0, 0, 2]`).
+    pub center: [f64; 3],
+    /// Half-widths of the box per axis, m (>= 0, default `[1.5, 1.5, 0.5]`).
+    pub extent: [f64; 3],
+    /// Sinusoids per axis (1 ..= [`MAX_RANDOM_TERMS`], default 3).
+    #[serde(deserialize_with = "terms")]
+    pub terms: usize,
+    /// Shortest period, s (> 0, default 2).
+    pub min_period: f64,
+    /// Longest period, s (>= `min_period`, default 10).
+    pub max_period: f64,
+    /// Speed bound, m/s (> 0, default 4).
+    pub v_max: f64,
+    /// Acceleration bound, m/s^2 (> 0, default 6).
+    pub a_max: f64,
+    /// RNG seed (default 0); [`PathSpec::build_with_seed`](super::PathSpec::build_with_seed)
+    /// overrides it.
+    pub seed: u64,
+}
+
+/// Decodes `terms` from any TOML integer: inside the internally tagged `[trajectory]` table
+/// serde's own error for a negative one would not name the key. The range is checked later,
+/// with the other values.
+fn terms<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+    let n = i64::deserialize(d)?;
+    usize::try_from(n)
+        .map_err(|_| serde::de::Error::custom(format!("`{}` = {n}: {}", b::TERMS.key, b::TERMS.allowed())))
+}
+
+impl Default for RandomSpec {
+    fn default() -> Self {
+        Self {
+            center: default_center(),
+            extent: [1.5, 1.5, 0.5],
+            terms: 3,
+            min_period: 2.0,
+            max_period: 10.0,
+            v_max: 4.0,
+            a_max: 6.0,
+            seed: 0,
+        }
+    }
+}
+
+impl RandomSpec {
+    /// Checks every field and draws the trajectory from `seed` (in place of `self.seed`).
+    pub(crate) fn build(&self, seed: u64) -> Result<RandomSines, TrajectoryError> {
+        Ok(RandomSines::draw(&self.validate()?, seed))
+    }
+
+    /// Checks every field and returns the draw's parameters.
+    fn validate(&self) -> Result<RandomParams, TrajectoryError> {
+        const EXTENT_KEYS: [&str; 3] = ["trajectory.extent[0]", "trajectory.extent[1]", "trajectory.extent[2]"];
+        let center = point(&CENTER_KEYS, &b::CENTER, self.center)?;
+        point(&EXTENT_KEYS, &b::EXTENT, self.extent)?;
+        // The bound's top is MAX_RANDOM_TERMS: each term is evaluated per axis at every sample.
+        within(&b::TERMS, self.terms as f64)?;
+        let min_period = within(&b::MIN_PERIOD, self.min_period)?;
+        let max_period = within(&b::MAX_PERIOD, self.max_period)?;
+        if min_period > max_period {
+            return Err(TrajectoryError::InvalidValue {
+                key: "trajectory.min_period",
+                value: min_period,
+                allowed: format!("must be <= trajectory.max_period ({max_period})"),
+            });
+        }
+        Ok(RandomParams {
+            center,
+            extent: self.extent,
+            terms: self.terms,
+            min_period,
+            max_period,
+            v_max: within(&b::V_MAX, self.v_max)?,
+            a_max: within(&b::A_MAX, self.a_max)?,
+        })
     }
 }
 

@@ -1,4 +1,10 @@
-//! TOML-facing descriptions of trajectories and headings, their defaults and their validation.
+//! The `[trajectory]` table as a whole: which kind of path it describes, how a spec is built
+//! into a [`Reference`], and the error and range checks that every kind's spec shares.
+//!
+//! Each kind's schema, defaults and checks sit beside its geometry: [`HoverSpec`] in
+//! `hover.rs`, [`CircleSpec`] in `circle.rs`, [`LemniscateSpec`] in `lemniscate.rs`,
+//! [`RandomSpec`] in `random.rs`, the speed [`RampSpec`] of the closed paths in `phase.rs`,
+//! and the `[heading]` table's [`HeadingSpec`] in `heading.rs`.
 //!
 //! ```toml
 //! [trajectory]
@@ -20,19 +26,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::circle::{Circle, Plane};
-use super::heading::Heading;
-use super::hover::Hover;
-use super::lemniscate::Lemniscate;
-use super::phase::{Direction, PhaseLaw};
-use super::random::{RandomParams, RandomSines};
+use super::circle::CircleSpec;
+use super::heading::HeadingSpec;
+use super::hover::HoverSpec;
+use super::lemniscate::LemniscateSpec;
+use super::random::RandomSpec;
 use super::reference::{Motion, Reference};
 use crate::frames::Vec3;
-use crate::scenario::bounds::{self as b, Bound};
-
-/// Largest accepted `trajectory.terms`: far more than a smooth training signal needs, and it
-/// bounds the per-sample cost.
-pub const MAX_RANDOM_TERMS: usize = 64;
+use crate::scenario::bounds::Bound;
 
 /// Why a spec could not be built into a [`Reference`].
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -80,200 +81,6 @@ impl Default for PathSpec {
     }
 }
 
-/// Default centre / hover position, m: 2 m above the world origin.
-fn default_center() -> [f64; 3] {
-    [0.0, 0.0, 2.0]
-}
-
-/// `kind = "hover"`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct HoverSpec {
-    /// Position, m (default `[0, 0, 2]`).
-    pub position: [f64; 3],
-}
-
-impl Default for HoverSpec {
-    fn default() -> Self {
-        Self { position: default_center() }
-    }
-}
-
-/// A linear speed ramp from 0 (P Fig. 6–7: 0 to 5 m/s in 30 s, the defaults).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RampSpec {
-    /// Speed reached at the end of the ramp, m/s (> 0); for the lemniscate, its maximum speed
-    /// along the path.
-    pub max_speed: f64,
-    /// Ramp duration, s (> 0). The speed holds at `max_speed` afterwards.
-    pub duration: f64,
-}
-
-impl Default for RampSpec {
-    fn default() -> Self {
-        Self { max_speed: 5.0, duration: 30.0 }
-    }
-}
-
-/// `kind = "circle"`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CircleSpec {
-    /// Centre, m (default `[0, 0, 2]`).
-    pub center: [f64; 3],
-    /// Radius, m (> 0, default 1.8 as in P §VII-B).
-    pub radius: f64,
-    /// Constant speed along the path, m/s (> 0). Default 4.0 (P §VII-B) when `ramp` is absent;
-    /// must be absent when `ramp` is given.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub speed: Option<f64>,
-    /// The circle's plane (default horizontal).
-    pub plane: Plane,
-    /// Sense of travel (default counter-clockwise).
-    pub direction: Direction,
-    /// Phase angle at t = 0, rad, measured from the plane's first axis towards its second
-    /// (default 0).
-    pub phase: f64,
-    /// Speed ramp instead of a constant speed.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub ramp: Option<RampSpec>,
-}
-
-impl Default for CircleSpec {
-    fn default() -> Self {
-        Self {
-            center: default_center(),
-            radius: 1.8,
-            speed: None,
-            plane: Plane::default(),
-            direction: Direction::default(),
-            phase: 0.0,
-            ramp: None,
-        }
-    }
-}
-
-/// `kind = "lemniscate"`: `x = a cos(phi)`, `y = a sin(phi) cos(phi)` about `center`, in the
-/// horizontal plane, with `phi` increasing from 0 at t = 0.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct LemniscateSpec {
-    /// Centre, m (default `[0, 0, 2]`).
-    pub center: [f64; 3],
-    /// Half-width `a`, m (> 0, default 2.0 as in P §VII-B).
-    pub size: f64,
-    /// Maximum speed along the path (reached at the crossing), m/s (> 0). Default 4.0, which
-    /// with size 2 gives the paper's phi = sqrt(2) t; must be absent when `ramp` is given.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub speed: Option<f64>,
-    /// Ramp of the maximum speed instead of a constant one.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub ramp: Option<RampSpec>,
-}
-
-impl Default for LemniscateSpec {
-    fn default() -> Self {
-        Self { center: default_center(), size: 2.0, speed: None, ramp: None }
-    }
-}
-
-/// `kind = "random"`: per axis a sum of `terms` sinusoids about `center`, drawn from `seed`.
-///
-/// The same seed with the same spec always gives the identical trajectory. The position stays
-/// in the box `center +- extent`, and the speed and acceleration never exceed `v_max` and
-/// `a_max` (amplitudes are scaled down together until guaranteed bounds hold).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RandomSpec {
-    /// Centre, m (default `[0, 0, 2]`).
-    pub center: [f64; 3],
-    /// Half-widths of the box per axis, m (>= 0, default `[1.5, 1.5, 0.5]`).
-    pub extent: [f64; 3],
-    /// Sinusoids per axis (1 ..= [`MAX_RANDOM_TERMS`], default 3).
-    #[serde(deserialize_with = "terms")]
-    pub terms: usize,
-    /// Shortest period, s (> 0, default 2).
-    pub min_period: f64,
-    /// Longest period, s (>= `min_period`, default 10).
-    pub max_period: f64,
-    /// Speed bound, m/s (> 0, default 4).
-    pub v_max: f64,
-    /// Acceleration bound, m/s^2 (> 0, default 6).
-    pub a_max: f64,
-    /// RNG seed (default 0); [`PathSpec::build_with_seed`] overrides it.
-    pub seed: u64,
-}
-
-/// Decodes `terms` from any TOML integer: inside the internally tagged `[trajectory]` table
-/// serde's own error for a negative one would not name the key. The range is checked later,
-/// with the other values.
-fn terms<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
-    let n = i64::deserialize(d)?;
-    usize::try_from(n)
-        .map_err(|_| serde::de::Error::custom(format!("`{}` = {n}: {}", b::TERMS.key, b::TERMS.allowed())))
-}
-
-impl Default for RandomSpec {
-    fn default() -> Self {
-        Self {
-            center: default_center(),
-            extent: [1.5, 1.5, 0.5],
-            terms: 3,
-            min_period: 2.0,
-            max_period: 10.0,
-            v_max: 4.0,
-            a_max: 6.0,
-            seed: 0,
-        }
-    }
-}
-
-/// The heading, as read from the `[heading]` table (tag `kind`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum HeadingSpec {
-    /// A fixed heading.
-    Constant {
-        /// Heading, rad (default 0).
-        #[serde(default)]
-        psi: f64,
-    },
-    /// A constant heading rate: `psi = psi0 + rate t`, not wrapped.
-    Rate {
-        /// Heading at t = 0, rad (default 0).
-        #[serde(default)]
-        psi0: f64,
-        /// Heading rate, rad/s (required).
-        rate: f64,
-    },
-    /// Along the horizontal velocity, `psi = atan2(v_y, v_x)`. While the horizontal speed is
-    /// below 1e-3 m/s (hover, the start of a ramp, the top of a vertical circle) the heading
-    /// is 0 with zero derivatives, so it jumps there. (An empty struct variant so that unknown
-    /// keys are rejected as for the others.)
-    Velocity {},
-}
-
-impl Default for HeadingSpec {
-    /// A constant heading of 0.
-    fn default() -> Self {
-        HeadingSpec::Constant { psi: 0.0 }
-    }
-}
-
-impl HeadingSpec {
-    /// Validates the heading.
-    fn build(&self) -> Result<Heading, TrajectoryError> {
-        Ok(match *self {
-            HeadingSpec::Constant { psi } => Heading::Constant { psi: within(&b::PSI, psi)? },
-            HeadingSpec::Rate { psi0, rate } => {
-                Heading::Rate { psi0: within(&b::PSI0, psi0)?, rate: within(&b::HEADING_RATE, rate)? }
-            }
-            HeadingSpec::Velocity {} => Heading::Velocity,
-        })
-    }
-}
-
 impl PathSpec {
     /// Validates the spec and builds the reference it describes, with `heading`.
     pub fn build(&self, heading: &HeadingSpec) -> Result<Reference, TrajectoryError> {
@@ -287,99 +94,38 @@ impl PathSpec {
     /// As [`build`](Self::build), with `seed` in place of a random spec's `seed` (so an
     /// environment can draw a new trajectory per reset); other kinds ignore it.
     pub fn build_with_seed(&self, heading: &HeadingSpec, seed: u64) -> Result<Reference, TrajectoryError> {
+        // The heading is checked before the path.
         let heading = heading.build()?;
         let motion = match self {
-            PathSpec::Hover(spec) => Motion::Hover(Hover::new(point(&POSITION_KEYS, &b::POSITION, spec.position)?)),
+            PathSpec::Hover(spec) => Motion::Hover(spec.build()?),
             PathSpec::Circle(spec) => {
-                let center = point(&CENTER_KEYS, &b::CENTER, spec.center)?;
-                let radius = within(&b::RADIUS, spec.radius)?;
-                let phase = within(&b::PHASE, spec.phase)?;
-                let circle = Circle::new(center, radius, spec.plane);
-                // The speed along a circle is r |theta'|.
-                let law = phase_law(spec.speed, spec.ramp, phase, spec.direction.sign() / radius)?;
+                let (circle, law) = spec.build()?;
                 Motion::Circle(circle, law)
             }
             PathSpec::Lemniscate(spec) => {
-                let center = point(&CENTER_KEYS, &b::CENTER, spec.center)?;
-                let size = within(&b::SIZE, spec.size)?;
-                let curve = Lemniscate::new(center, size);
-                // `speed` is the maximum speed, a sqrt(2) |phi'| (P §VII-B: a = 2, speed 4
-                // gives phi' = sqrt(2)).
-                let law = phase_law(spec.speed, spec.ramp, 0.0, 1.0 / curve.max_speed_per_phase_rate())?;
+                let (curve, law) = spec.build()?;
                 Motion::Lemniscate(curve, law)
             }
-            PathSpec::Random(spec) => Motion::Random(RandomSines::draw(&spec.validate()?, seed)),
+            PathSpec::Random(spec) => Motion::Random(spec.build(seed)?),
         };
         Ok(Reference::new(motion, heading))
     }
 }
 
-impl RandomSpec {
-    /// Checks every field and returns the draw's parameters.
-    fn validate(&self) -> Result<RandomParams, TrajectoryError> {
-        const EXTENT_KEYS: [&str; 3] = ["trajectory.extent[0]", "trajectory.extent[1]", "trajectory.extent[2]"];
-        let center = point(&CENTER_KEYS, &b::CENTER, self.center)?;
-        point(&EXTENT_KEYS, &b::EXTENT, self.extent)?;
-        // The bound's top is MAX_RANDOM_TERMS: each term is evaluated per axis at every sample.
-        within(&b::TERMS, self.terms as f64)?;
-        let min_period = within(&b::MIN_PERIOD, self.min_period)?;
-        let max_period = within(&b::MAX_PERIOD, self.max_period)?;
-        if min_period > max_period {
-            return Err(TrajectoryError::InvalidValue {
-                key: "trajectory.min_period",
-                value: min_period,
-                allowed: format!("must be <= trajectory.max_period ({max_period})"),
-            });
-        }
-        Ok(RandomParams {
-            center,
-            extent: self.extent,
-            terms: self.terms,
-            min_period,
-            max_period,
-            v_max: within(&b::V_MAX, self.v_max)?,
-            a_max: within(&b::A_MAX, self.a_max)?,
-        })
-    }
+/// Default centre / hover position, m: 2 m above the world origin.
+pub(super) fn default_center() -> [f64; 3] {
+    [0.0, 0.0, 2.0]
 }
 
-/// Default constant speed for the circle and the lemniscate, m/s (P §VII-B).
-pub(crate) const DEFAULT_SPEED: f64 = 4.0;
-
-/// The phase law for a constant `speed` or a `ramp`, where `rate_per_speed` converts a speed
-/// (m/s) into a signed phase rate (rad/s).
-fn phase_law(
-    speed: Option<f64>,
-    ramp: Option<RampSpec>,
-    theta0: f64,
-    rate_per_speed: f64,
-) -> Result<PhaseLaw, TrajectoryError> {
-    match (speed, ramp) {
-        (Some(_), Some(_)) => Err(TrajectoryError::Conflict {
-            first: "trajectory.speed",
-            second: "trajectory.ramp",
-            hint: "give a constant speed or a ramp, not both",
-        }),
-        (speed, None) => {
-            let speed = within(&b::SPEED, speed.unwrap_or(DEFAULT_SPEED))?;
-            Ok(PhaseLaw::Constant { theta0, rate: speed * rate_per_speed })
-        }
-        (None, Some(ramp)) => {
-            let max_speed = within(&b::RAMP_MAX_SPEED, ramp.max_speed)?;
-            let duration = within(&b::RAMP_DURATION, ramp.duration)?;
-            Ok(PhaseLaw::Ramp { theta0, rate_max: max_speed * rate_per_speed, duration })
-        }
-    }
-}
-
-const CENTER_KEYS: [&str; 3] = ["trajectory.center[0]", "trajectory.center[1]", "trajectory.center[2]"];
-const POSITION_KEYS: [&str; 3] = ["trajectory.position[0]", "trajectory.position[1]", "trajectory.position[2]"];
+/// The components of `center`, shared by the circle, the lemniscate and the random kind.
+pub(super) const CENTER_KEYS: [&str; 3] = ["trajectory.center[0]", "trajectory.center[1]", "trajectory.center[2]"];
 
 /// `value` if `bound` (from `scenario::bounds`) holds it, else an error naming its key.
-fn within(bound: &Bound, value: f64) -> Result<f64, TrajectoryError> {
+pub(super) fn within(bound: &Bound, value: f64) -> Result<f64, TrajectoryError> {
     within_as(bound.key, bound, value)
 }
 
+/// As [`within`], naming `key` (a component of an array key) instead of the bound's.
 fn within_as(key: &'static str, bound: &Bound, value: f64) -> Result<f64, TrajectoryError> {
     if bound.contains(value) {
         Ok(value)
@@ -389,7 +135,7 @@ fn within_as(key: &'static str, bound: &Bound, value: f64) -> Result<f64, Trajec
 }
 
 /// A point (or per-axis sizes) whose every component `bound` holds; `keys` name the components.
-fn point(keys: &[&'static str; 3], bound: &Bound, xyz: [f64; 3]) -> Result<Vec3, TrajectoryError> {
+pub(super) fn point(keys: &[&'static str; 3], bound: &Bound, xyz: [f64; 3]) -> Result<Vec3, TrajectoryError> {
     for (key, value) in keys.iter().zip(xyz) {
         within_as(key, bound, value)?;
     }
@@ -398,6 +144,7 @@ fn point(keys: &[&'static str; 3], bound: &Bound, xyz: [f64; 3]) -> Result<Vec3,
 
 #[cfg(test)]
 mod tests {
+    use super::super::{Direction, Plane, RampSpec};
     use super::*;
 
     /// The two tables of a scenario file this module reads.
@@ -477,16 +224,6 @@ mod tests {
     }
 
     #[test]
-    fn spec_parses_ramp_inline_table_with_defaults() {
-        let file = parse_ok("[trajectory]\nkind = \"circle\"\nramp = { max_speed = 3.0 }\n");
-        let PathSpec::Circle(spec) = &file.trajectory else {
-            panic!("expected a circle, got {:?}", file.trajectory);
-        };
-        assert_eq!(spec.ramp, Some(RampSpec { max_speed: 3.0, duration: 30.0 }));
-        assert_eq!(spec.speed, None);
-    }
-
-    #[test]
     fn spec_unknown_trajectory_key_fails_naming_the_key() {
         let err = match parse("[trajectory]\nkind = \"circle\"\nradiuss = 2.0\n") {
             Ok(file) => panic!("should fail, parsed {file:?}"),
@@ -510,17 +247,6 @@ mod tests {
             };
             assert!(err.contains(key), "{key}: {err}");
         }
-    }
-
-    #[test]
-    fn spec_negative_radius_fails_naming_trajectory_radius() {
-        let file = parse_ok("[trajectory]\nkind = \"circle\"\nradius = -1.0\n");
-        let err = build_err(&file);
-        assert!(matches!(err, TrajectoryError::InvalidValue { key: "trajectory.radius", value: -1.0, .. }));
-        let message = err.to_string();
-        assert!(message.contains("trajectory.radius"), "{message}");
-        assert!(message.contains("-1"), "{message}");
-        assert!(message.contains("> 0"), "{message}");
     }
 
     #[test]
