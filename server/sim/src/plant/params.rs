@@ -51,6 +51,16 @@ impl Default for RateLoopParams {
     }
 }
 
+impl RateLoopParams {
+    /// Checks the rate and the gains against their ranges (`scenario::bounds`).
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::RATE_LOOP_HZ.check(self.rate_hz)?;
+        b::RATE_LOOP_KP.check_each(&self.kp)?;
+        b::RATE_LOOP_KD.check_each(&self.kd)?;
+        Ok(())
+    }
+}
+
 /// Effect (e): zero-mean Gaussian noise on the state estimate the controller sees.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -65,6 +75,17 @@ pub struct NoiseParams {
     pub rate: f64,
 }
 
+impl NoiseParams {
+    /// Checks each standard deviation against its range (`scenario::bounds`).
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::NOISE_POSITION.check(self.position)?;
+        b::NOISE_VELOCITY.check(self.velocity)?;
+        b::NOISE_ATTITUDE.check(self.attitude)?;
+        b::NOISE_RATE.check(self.rate)?;
+        Ok(())
+    }
+}
+
 /// Effect (f): wind, constant plus gusts; it acts through the airspeed in the drag terms.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -75,6 +96,17 @@ pub struct WindParams {
     pub gust_std: [f64; 3],
     /// Gust correlation time, s. Default 0 means no gusts whatever `gust_std` says.
     pub gust_time_constant: f64,
+}
+
+impl WindParams {
+    /// Checks the mean, the gusts and their time constant against their ranges
+    /// (`scenario::bounds`).
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::WIND_MEAN.check_each(&self.mean)?;
+        b::WIND_GUST_STD.check_each(&self.gust_std)?;
+        b::WIND_GUST_TIME_CONSTANT.check(self.gust_time_constant)?;
+        Ok(())
+    }
 }
 
 /// Everything that defines the simulated vehicle and its surroundings.
@@ -155,20 +187,10 @@ impl PlantParams {
         b::KH.check(self.kh)?;
         b::TORQUE_DRAG_A.check_each(&self.torque_drag_a)?;
         b::TORQUE_DRAG_B.check_each(&self.torque_drag_b)?;
-        let r = &self.rate_loop;
-        b::RATE_LOOP_HZ.check(r.rate_hz)?;
-        b::RATE_LOOP_KP.check_each(&r.kp)?;
-        b::RATE_LOOP_KD.check_each(&r.kd)?;
+        self.rate_loop.validate()?;
         b::LATENCY.check(self.latency)?;
-        let n = &self.noise;
-        b::NOISE_POSITION.check(n.position)?;
-        b::NOISE_VELOCITY.check(n.velocity)?;
-        b::NOISE_ATTITUDE.check(n.attitude)?;
-        b::NOISE_RATE.check(n.rate)?;
-        let w = &self.wind;
-        b::WIND_MEAN.check_each(&w.mean)?;
-        b::WIND_GUST_STD.check_each(&w.gust_std)?;
-        b::WIND_GUST_TIME_CONSTANT.check(w.gust_time_constant)?;
+        self.noise.validate()?;
+        self.wind.validate()?;
         if self.actuation == Actuation::Ideal && (self.motor_lag || self.gyroscopic) {
             return Err(Invalid::new(
                 "plant.actuation",

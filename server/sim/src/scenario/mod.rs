@@ -88,10 +88,7 @@ impl Scenario {
         if let Some(d) = drag {
             self.file.controller.drag = d;
         }
-        self.controller.drag = match variant {
-            ControllerVariant::NoDrag => DragCoefficients::NONE,
-            ControllerVariant::DragAware => self.file.controller.drag,
-        };
+        self.controller.drag = variant.drag(self.file.controller.drag);
     }
 
     /// A flight of this scenario, reset with its seed.
@@ -129,14 +126,10 @@ fn parse(text: &str, source_name: &str) -> Result<ScenarioFile, ScenarioError> {
 
 fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
     file.validate_text()?;
-    let plant = resolve_plant(&file)?;
+    let plant = file.plant.resolve(&file.vehicle)?;
     let c = &file.controller;
     c.validate(plant.rate_loop.rate_hz)?;
-    let drag = match c.variant {
-        ControllerVariant::NoDrag => DragCoefficients::NONE,
-        ControllerVariant::DragAware => c.drag,
-    };
-    let controller = ControllerParams { drag, gains: c.gains, rate_feedforward_midpoint: c.rate_feedforward_midpoint };
+    let controller = c.params();
 
     let reference = file.trajectory.build(&file.heading).map_err(|e| match e {
         TrajectoryError::InvalidValue { key, value, allowed } => Invalid::number(key, value, allowed),
@@ -213,51 +206,4 @@ fn check_commands_in_flight(key: &str, latency: f64, control_hz: f64) -> Result<
             number(control_hz)
         ),
     ))
-}
-
-fn resolve_plant(file: &ScenarioFile) -> Result<PlantParams, Invalid> {
-    let s = &file.plant;
-    let mut p = match s.preset {
-        PlantPreset::Ideal => PlantParams::ideal(),
-        PlantPreset::Realistic => PlantParams::realistic(),
-    };
-    p.vehicle = file.vehicle.clone();
-    if let Some(x) = s.drag {
-        p.drag = x;
-    }
-    if let Some(x) = s.kh {
-        p.kh = x;
-    }
-    if let Some(x) = s.drag_model {
-        p.drag_model = x;
-    }
-    if let Some(x) = s.torque_drag_a {
-        p.torque_drag_a = x;
-    }
-    if let Some(x) = s.torque_drag_b {
-        p.torque_drag_b = x;
-    }
-    if let Some(x) = s.actuation {
-        p.actuation = x;
-    }
-    if let Some(x) = s.motor_lag {
-        p.motor_lag = x;
-    }
-    if let Some(x) = s.gyroscopic {
-        p.gyroscopic = x;
-    }
-    if let Some(x) = s.rate_loop {
-        p.rate_loop = x;
-    }
-    if let Some(x) = s.latency {
-        p.latency = x;
-    }
-    if let Some(x) = s.noise {
-        p.noise = x;
-    }
-    if let Some(x) = s.wind {
-        p.wind = x;
-    }
-    p.validate()?;
-    Ok(p)
 }

@@ -1,13 +1,13 @@
 //! The scenario file as written: every section and key, decoded strictly by serde.
-//! `mod.rs` validates it and resolves presets into the typed parameters; the checks of the
-//! sections defined here sit beside them.
+//! `mod.rs` validates it section by section; the checks of the sections defined here, and the
+//! resolution of the plant preset, sit beside them.
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::{DragCoefficients, Gains};
+use crate::control::{ControllerParams, DragCoefficients, Gains};
 use crate::crash::CrashLimits;
 use crate::env::EnvSpec;
-use crate::plant::{Actuation, DragModel, NoiseParams, RateLoopParams, WindParams};
+use crate::plant::{Actuation, DragModel, NoiseParams, PlantParams, RateLoopParams, WindParams};
 use crate::trajectory::{HeadingSpec, PathSpec};
 use crate::vehicle::VehicleParams;
 
@@ -117,6 +117,55 @@ pub struct PlantSpec {
     pub wind: Option<WindParams>,
 }
 
+impl PlantSpec {
+    /// The preset with every given field overridden and `vehicle` inside, checked.
+    pub(crate) fn resolve(&self, vehicle: &VehicleParams) -> Result<PlantParams, Invalid> {
+        let mut p = match self.preset {
+            PlantPreset::Ideal => PlantParams::ideal(),
+            PlantPreset::Realistic => PlantParams::realistic(),
+        };
+        p.vehicle = vehicle.clone();
+        if let Some(x) = self.drag {
+            p.drag = x;
+        }
+        if let Some(x) = self.kh {
+            p.kh = x;
+        }
+        if let Some(x) = self.drag_model {
+            p.drag_model = x;
+        }
+        if let Some(x) = self.torque_drag_a {
+            p.torque_drag_a = x;
+        }
+        if let Some(x) = self.torque_drag_b {
+            p.torque_drag_b = x;
+        }
+        if let Some(x) = self.actuation {
+            p.actuation = x;
+        }
+        if let Some(x) = self.motor_lag {
+            p.motor_lag = x;
+        }
+        if let Some(x) = self.gyroscopic {
+            p.gyroscopic = x;
+        }
+        if let Some(x) = self.rate_loop {
+            p.rate_loop = x;
+        }
+        if let Some(x) = self.latency {
+            p.latency = x;
+        }
+        if let Some(x) = self.noise {
+            p.noise = x;
+        }
+        if let Some(x) = self.wind {
+            p.wind = x;
+        }
+        p.validate()?;
+        Ok(p)
+    }
+}
+
 /// Which controller variant flies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum ControllerVariant {
@@ -127,6 +176,17 @@ pub enum ControllerVariant {
     #[default]
     #[serde(rename = "drag-aware")]
     DragAware,
+}
+
+impl ControllerVariant {
+    /// The drag model this variant's controller uses, given the coefficients of the
+    /// drag-aware variant.
+    pub(crate) fn drag(self, drag_aware: DragCoefficients) -> DragCoefficients {
+        match self {
+            ControllerVariant::NoDrag => DragCoefficients::NONE,
+            ControllerVariant::DragAware => drag_aware,
+        }
+    }
 }
 
 /// The `[controller]` section.
@@ -257,5 +317,15 @@ impl ControllerSpec {
         }
         self.drag.validate()?;
         self.gains.validate()
+    }
+
+    /// The controller's parameters: this variant's drag, the gains, and the feed-forward
+    /// sampling.
+    pub(crate) fn params(&self) -> ControllerParams {
+        ControllerParams {
+            drag: self.variant.drag(self.drag),
+            gains: self.gains,
+            rate_feedforward_midpoint: self.rate_feedforward_midpoint,
+        }
     }
 }
