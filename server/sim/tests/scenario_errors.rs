@@ -1,6 +1,6 @@
 //! Bad scenario text gives errors that name the source, the key and what is allowed.
 
-use quadzen_sim::Scenario;
+use quadzen_sim::{Scenario, ScenarioError};
 
 const GOOD: &str = r#"
 name = "t"
@@ -76,6 +76,58 @@ fn negative_latency_names_key_value_and_range() {
 fn negative_radius_names_the_trajectory_key() {
     let msg = error_of(&GOOD.replace("radius = 1.8", "radius = -1.8"));
     assert_mentions(&msg, &["bad.toml", "trajectory.radius", "-1.8"]);
+}
+
+/// The key and value of a scenario's value error; panics on a parse error or none.
+fn invalid_key_of(text: &str) -> (String, String) {
+    match Scenario::from_toml(text, "bad.toml") {
+        Err(ScenarioError::Invalid { key, value, .. }) => (key, value),
+        Err(other) => panic!("expected a value error, got `{other}` for:\n{text}"),
+        Ok(_) => panic!("expected an error for:\n{text}"),
+    }
+}
+
+/// Every trajectory and heading check names its own dotted key as the error's key, not just
+/// somewhere in the message (the error once said `trajectory` = (see message) with the real
+/// key inside the text).
+#[test]
+fn every_trajectory_and_heading_error_names_its_key() {
+    let trajectory = |body: &str| GOOD.replace("kind = \"circle\"\nradius = 1.8\nspeed = 4.0", body);
+    let cases = [
+        (trajectory("kind = \"circle\"\nradius = -1.0"), "trajectory.radius", "-1"),
+        (trajectory("kind = \"circle\"\nspeed = 0.0"), "trajectory.speed", "0"),
+        (trajectory("kind = \"circle\"\ncenter = [0.0, nan, 1.0]"), "trajectory.center[1]", "NaN"),
+        (trajectory("kind = \"circle\"\nphase = inf"), "trajectory.phase", "inf"),
+        (trajectory("kind = \"circle\"\nramp = { duration = 0.0 }"), "trajectory.ramp.duration", "0"),
+        (trajectory("kind = \"circle\"\nramp = { max_speed = -2.0 }"), "trajectory.ramp.max_speed", "-2"),
+        (
+            trajectory("kind = \"circle\"\nspeed = 4.0\nramp = { max_speed = 5.0 }"),
+            "trajectory.speed",
+            "(given with `trajectory.ramp`)",
+        ),
+        (
+            trajectory("kind = \"lemniscate\"\nspeed = 4.0\nramp = { max_speed = 5.0 }"),
+            "trajectory.speed",
+            "(given with `trajectory.ramp`)",
+        ),
+        (trajectory("kind = \"lemniscate\"\nsize = 0.0"), "trajectory.size", "0"),
+        (trajectory("kind = \"lemniscate\"\nspeed = nan"), "trajectory.speed", "NaN"),
+        (trajectory("kind = \"hover\"\nposition = [inf, 0.0, 0.0]"), "trajectory.position[0]", "inf"),
+        (trajectory("kind = \"random\"\nmin_period = 5.0\nmax_period = 4.0"), "trajectory.min_period", "5"),
+        (trajectory("kind = \"random\"\nmin_period = 0.0"), "trajectory.min_period", "0"),
+        (trajectory("kind = \"random\"\nmax_period = 0.0"), "trajectory.max_period", "0"),
+        (trajectory("kind = \"random\"\nterms = 0"), "trajectory.terms", "0"),
+        (trajectory("kind = \"random\"\nextent = [1.0, -1.0, 0.0]"), "trajectory.extent[1]", "-1"),
+        (trajectory("kind = \"random\"\ncenter = [0.0, 0.0, 1e9]"), "trajectory.center[2]", "1000000000"),
+        (trajectory("kind = \"random\"\nv_max = 0.0"), "trajectory.v_max", "0"),
+        (trajectory("kind = \"random\"\na_max = -1.0"), "trajectory.a_max", "-1"),
+        (format!("{GOOD}[heading]\nkind = \"constant\"\npsi = 1e4\n"), "heading.psi", "10000"),
+        (format!("{GOOD}[heading]\nkind = \"rate\"\npsi0 = -1e4\nrate = 0.1\n"), "heading.psi0", "-10000"),
+        (format!("{GOOD}[heading]\nkind = \"rate\"\nrate = nan\n"), "heading.rate", "NaN"),
+    ];
+    for (text, key, value) in cases {
+        assert_eq!(invalid_key_of(&text), (key.to_string(), value.to_string()), "{text}");
+    }
 }
 
 #[test]

@@ -1,5 +1,7 @@
 //! Errors from reading a scenario.
 
+use crate::trajectory::TrajectoryError;
+
 /// A scenario that could not be read. Every variant names the source (file or built-in name)
 /// and, where it applies, the dotted key and what is allowed.
 #[derive(Debug, thiserror::Error)]
@@ -49,6 +51,19 @@ impl Invalid {
     }
 }
 
+impl From<TrajectoryError> for Invalid {
+    /// Keeps the key the trajectory or heading check named: the value's key, or for two keys
+    /// that exclude each other the first, with the second in the value.
+    fn from(e: TrajectoryError) -> Self {
+        match e {
+            TrajectoryError::InvalidValue { key, value, allowed } => Self::number(key, value, allowed),
+            TrajectoryError::Conflict { first, second, hint } => {
+                Self::new(first, format!("(given with `{second}`)"), hint)
+            }
+        }
+    }
+}
+
 /// `x` as written in messages: plain decimals (`-0.5`, `20000`), but exponent form where
 /// that would be long, so that `1e-300` does not print as 300 zeros.
 pub(crate) fn number(x: f64) -> String {
@@ -81,6 +96,18 @@ pub(crate) fn rounded(x: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trajectory_errors_keep_their_key() {
+        let value = TrajectoryError::InvalidValue { key: "trajectory.radius", value: -1.0, allowed: "> 0".into() };
+        assert_eq!(Invalid::from(value), Invalid::new("trajectory.radius", "-1", "> 0"));
+        let conflict =
+            TrajectoryError::Conflict { first: "trajectory.speed", second: "trajectory.ramp", hint: "one of them" };
+        assert_eq!(
+            Invalid::from(conflict),
+            Invalid::new("trajectory.speed", "(given with `trajectory.ramp`)", "one of them")
+        );
+    }
 
     #[test]
     fn numbers_are_exact_and_derived_quantities_short() {

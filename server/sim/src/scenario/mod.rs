@@ -26,7 +26,7 @@ use crate::crash::CrashLimits;
 use crate::env::EnvSpec;
 use crate::flight::Flight;
 use crate::plant::PlantParams;
-use crate::trajectory::{HeadingSpec, PathSpec, Reference, TrajectoryError};
+use crate::trajectory::{HeadingSpec, PathSpec, Reference};
 
 /// A validated scenario, ready to fly.
 #[derive(Debug, Clone)]
@@ -131,12 +131,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
     c.validate(plant.rate_loop.rate_hz)?;
     let controller = c.params();
 
-    let reference = file.trajectory.build(&file.heading).map_err(|e| match e {
-        TrajectoryError::InvalidValue { key, value, allowed } => Invalid::number(key, value, allowed),
-        TrajectoryError::Conflict { first, second, hint } => {
-            Invalid::new(first, format!("(given with `{second}`)"), hint)
-        }
-    })?;
+    let reference = file.trajectory.build(&file.heading)?;
 
     let (warmup, duration) = file.run.resolve(reference.period())?;
     check_episode_steps(&file.run, warmup, duration, c.rate_hz)?;
