@@ -130,6 +130,49 @@ fn every_trajectory_and_heading_error_names_its_key() {
     }
 }
 
+/// The key and ` (line N)` of a scenario's decoding error; panics on a value error or none.
+fn parse_key_of(text: &str) -> (String, String) {
+    match Scenario::from_toml(text, "bad.toml") {
+        Err(ScenarioError::Parse { key, line, .. }) => (key, line),
+        Err(other) => panic!("expected a decoding error, got `{other}` for:\n{text}"),
+        Ok(_) => panic!("expected an error for:\n{text}"),
+    }
+}
+
+/// A wrong type or an unknown key inside `[trajectory]` or `[heading]` names its dotted key
+/// and its own line, as everywhere else in the file; serde's own error named only the table,
+/// at the table's line. An error of the table as a whole still names the table.
+#[test]
+fn decoding_errors_inside_trajectory_and_heading_name_the_key_and_its_line() {
+    // GOOD's [trajectory] starts on line 5; a replacement of its radius line is line 7.
+    let radius = |line: &str| GOOD.replace("radius = 1.8", line);
+    let random = |line: &str| {
+        GOOD.replace("kind = \"circle\"\nradius = 1.8\nspeed = 4.0", &format!("kind = \"random\"\n{line}"))
+    };
+    let heading = |body: &str| format!("{GOOD}[heading]\n{body}\n");
+    let cases = [
+        (radius("radius = \"abc\""), "trajectory.radius", 7),
+        (radius("radiuss = 1.8"), "trajectory.radiuss", 7),
+        (radius("plane = \"diag\""), "trajectory.plane", 7),
+        (radius("center = [0.0, 0.0]"), "trajectory.center", 7),
+        (radius("ramp = { max_speed = \"x\" }"), "trajectory.ramp.max_speed", 7),
+        (radius("ramp = { time = 2.0 }"), "trajectory.ramp.time", 7),
+        (random("extent = [1.0, \"a\", 1.0]"), "trajectory.extent[1]", 7),
+        (random("terms = 1.5"), "trajectory.terms", 7),
+        (random("seed = -1"), "trajectory.seed", 7),
+        (heading("kind = \"rate\"\nrate = \"x\""), "heading.rate", 11),
+        (heading("kind = \"constant\"\nyaw = 1.0"), "heading.yaw", 11),
+        (heading("kind = \"velocity\"\npsi = 1.0"), "heading.psi", 11),
+        (heading("kind = \"rate\""), "heading", 9),
+        (heading("psi = 1.0"), "heading", 9),
+        (GOOD.replace("kind = \"circle\"\n", ""), "trajectory", 5),
+        (GOOD.replace("kind = \"circle\"", "kind = \"spiral\""), "trajectory.kind", 6),
+    ];
+    for (text, key, line) in cases {
+        assert_eq!(parse_key_of(&text), (key.to_string(), format!(" (line {line})")), "{text}");
+    }
+}
+
 #[test]
 fn zero_control_rate_is_rejected() {
     let msg = error_of(&format!("{GOOD}\n[controller]\nrate_hz = 0.0\n"));

@@ -121,7 +121,34 @@ fn parse(text: &str, source_name: &str) -> Result<ScenarioFile, ScenarioError> {
         }
     };
     let de = toml::Deserializer::parse(text).map_err(|e| parse_error(".".into(), &e))?;
-    serde_path_to_error::deserialize(de).map_err(|e| parse_error(e.path().to_string(), e.inner()))
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        match tagged_table_error(text, &key) {
+            Some((key, inner)) => parse_error(key, &inner),
+            None => parse_error(key, e.inner()),
+        }
+    })
+}
+
+/// The error inside the tagged table `[trajectory]` or `[heading]` (`table`), with its dotted
+/// key and position. Serde reads a tagged table whole before it looks at its `kind`, so its
+/// own error names only the table, at the table's first line; this decodes the table's keys
+/// again as the spec of its kind. `None` when `table` is another key, or the kind itself is
+/// what is wrong.
+fn tagged_table_error(text: &str, table: &str) -> Option<(String, toml::de::Error)> {
+    let decode_keys = match table {
+        "trajectory" => PathSpec::decode_keys,
+        "heading" => HeadingSpec::decode_keys,
+        _ => return None,
+    };
+    let root = toml::de::DeTable::parse(text).ok()?.into_inner();
+    let value = root.get(table)?;
+    let mut keys = value.get_ref().as_table()?.clone();
+    let kind = keys.remove("kind")?.into_inner();
+    let keys = toml::Spanned::new(value.span(), toml::de::DeValue::Table(keys));
+    let e = decode_keys(kind.as_str()?, toml::de::ValueDeserializer::from(keys))?.err()?;
+    let key = if e.path().iter().next().is_some() { format!("{table}.{}", e.path()) } else { table.to_string() };
+    Some((key, e.into_inner()))
 }
 
 fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {

@@ -1,9 +1,9 @@
 //! The heading flat output psi(t) (P (9)) and its first two derivatives; and the `[heading]`
 //! table, the spec it is built from.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
-use super::spec::{TrajectoryError, within};
+use super::spec::{Decoded, TrajectoryError, decode, within};
 use crate::frames::Vec3;
 use crate::scenario::bounds as b;
 
@@ -71,28 +71,71 @@ fn along_velocity(v: &Vec3, a: &Vec3, j: &Vec3) -> HeadingJet {
 }
 
 /// The heading, as read from the `[heading]` table (tag `kind`).
+///
+/// It is decoded through one struct of keys per kind (`HeadingTable`), so that a scenario can
+/// decode a kind's keys alone to name the key of an error ([`decode_keys`](Self::decode_keys)).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(tag = "kind", rename_all = "snake_case", from = "HeadingTable")]
 pub enum HeadingSpec {
     /// A fixed heading.
     Constant {
         /// Heading, rad (default 0).
-        #[serde(default)]
         psi: f64,
     },
     /// A constant heading rate: `psi = psi0 + rate t`, not wrapped.
     Rate {
         /// Heading at t = 0, rad (default 0).
-        #[serde(default)]
         psi0: f64,
         /// Heading rate, rad/s (required).
         rate: f64,
     },
     /// Along the horizontal velocity, `psi = atan2(v_y, v_x)`. While the horizontal speed is
     /// below 1e-3 m/s (hover, the start of a ramp, the top of a vertical circle) the heading
-    /// is 0 with zero derivatives, so it jumps there. (An empty struct variant so that unknown
-    /// keys are rejected as for the others.)
+    /// is 0 with zero derivatives, so it jumps there. It has no keys: any other than `kind` is
+    /// rejected.
     Velocity {},
+}
+
+/// The `[heading]` table as decoded: the keys of each kind, without `kind`. Serde's messages
+/// call it `HeadingSpec`, as they did before it existed.
+#[derive(Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", expecting = "internally tagged enum HeadingSpec")]
+enum HeadingTable {
+    Constant(ConstantKeys),
+    Rate(RateKeys),
+    Velocity(VelocityKeys),
+}
+
+/// `kind = "constant"`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ConstantKeys {
+    #[serde(default)]
+    psi: f64,
+}
+
+/// `kind = "rate"`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RateKeys {
+    #[serde(default)]
+    psi0: f64,
+    rate: f64,
+}
+
+/// `kind = "velocity"`: no keys.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VelocityKeys {}
+
+impl From<HeadingTable> for HeadingSpec {
+    fn from(table: HeadingTable) -> Self {
+        match table {
+            HeadingTable::Constant(ConstantKeys { psi }) => HeadingSpec::Constant { psi },
+            HeadingTable::Rate(RateKeys { psi0, rate }) => HeadingSpec::Rate { psi0, rate },
+            HeadingTable::Velocity(VelocityKeys {}) => HeadingSpec::Velocity {},
+        }
+    }
 }
 
 impl Default for HeadingSpec {
@@ -103,6 +146,19 @@ impl Default for HeadingSpec {
 }
 
 impl HeadingSpec {
+    /// Decodes `keys`, a `[heading]` table without its `kind`, as the keys of `kind`; `None`
+    /// for an unknown kind. Serde reads a tagged table whole before it looks at the kind, so
+    /// an error inside it names neither the key nor its line; decoding the kind's keys alone
+    /// names both.
+    pub(crate) fn decode_keys<'de, D: Deserializer<'de>>(kind: &str, keys: D) -> Option<Decoded<D::Error>> {
+        Some(match kind {
+            "constant" => decode::<ConstantKeys, D>(keys),
+            "rate" => decode::<RateKeys, D>(keys),
+            "velocity" => decode::<VelocityKeys, D>(keys),
+            _ => return None,
+        })
+    }
+
     /// Validates the heading.
     pub(crate) fn build(&self) -> Result<Heading, TrajectoryError> {
         Ok(match *self {

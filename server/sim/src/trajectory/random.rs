@@ -175,9 +175,9 @@ pub struct RandomSpec {
     pub seed: u64,
 }
 
-/// Decodes `terms` from any TOML integer: inside the internally tagged `[trajectory]` table
-/// serde's own error for a negative one would not name the key. The range is checked later,
-/// with the other values.
+/// Decodes `terms` from any TOML integer, so that a negative one is refused with the key's
+/// range (serde's own error says only `expected usize`; it was written when that error did not
+/// name the key either). The range is checked later, with the other values.
 fn terms<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
     let n = i64::deserialize(d)?;
     usize::try_from(n)

@@ -24,7 +24,7 @@
 //! Error keys are written as `trajectory.<field>` and `heading.<field>`, the tables these
 //! specs are read from in a scenario file.
 
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
 use super::circle::CircleSpec;
 use super::heading::HeadingSpec;
@@ -110,6 +110,29 @@ impl PathSpec {
         };
         Ok(Reference::new(motion, heading))
     }
+
+    /// Decodes `keys`, a `[trajectory]` table without its `kind`, as the spec of `kind`;
+    /// `None` for an unknown kind. Serde reads a tagged table whole before it looks at the
+    /// kind, so an error inside it names neither the key nor its line; decoding the kind's
+    /// spec alone names both.
+    pub(crate) fn decode_keys<'de, D: Deserializer<'de>>(kind: &str, keys: D) -> Option<Decoded<D::Error>> {
+        Some(match kind {
+            "hover" => decode::<HoverSpec, D>(keys),
+            "circle" => decode::<CircleSpec, D>(keys),
+            "lemniscate" => decode::<LemniscateSpec, D>(keys),
+            "random" => decode::<RandomSpec, D>(keys),
+            _ => return None,
+        })
+    }
+}
+
+/// What [`PathSpec::decode_keys`] and `HeadingSpec::decode_keys` find: nothing, or the first
+/// error with the path of the key inside the table.
+pub(crate) type Decoded<E> = Result<(), serde_path_to_error::Error<E>>;
+
+/// Decodes a `T` from `keys` only for its error.
+pub(super) fn decode<'de, T: Deserialize<'de>, D: Deserializer<'de>>(keys: D) -> Decoded<D::Error> {
+    serde_path_to_error::deserialize::<D, T>(keys).map(drop)
 }
 
 /// Default centre / hover position, m: 2 m above the world origin.
@@ -311,6 +334,38 @@ mod tests {
             };
             assert_eq!(parse_ok(&text), original, "{text}");
         }
+    }
+
+    /// `decode_keys` knows every kind the tagged tables have, and decodes their keys as the
+    /// table does.
+    #[test]
+    fn decode_keys_knows_every_kind() {
+        let paths = [
+            PathSpec::Hover(HoverSpec::default()),
+            PathSpec::Circle(CircleSpec { ramp: Some(RampSpec::default()), ..CircleSpec::default() }),
+            PathSpec::Lemniscate(LemniscateSpec { speed: Some(3.0), ..LemniscateSpec::default() }),
+            PathSpec::Random(RandomSpec::default()),
+        ];
+        let headings = [HeadingSpec::default(), HeadingSpec::Rate { psi0: 1.0, rate: -0.5 }, HeadingSpec::Velocity {}];
+        fn kind_and_keys<T: Serialize>(spec: &T) -> (String, toml::Value) {
+            let Ok(toml::Value::Table(mut table)) = toml::Value::try_from(spec) else {
+                panic!("a spec serialises to a table");
+            };
+            let kind = table.remove("kind").and_then(|k| k.as_str().map(str::to_owned)).unwrap_or_default();
+            (kind, toml::Value::Table(table))
+        }
+        for path in paths {
+            let (kind, keys) = kind_and_keys(&path);
+            let decoded = PathSpec::decode_keys(&kind, keys).map(|r| r.map_err(|e| e.to_string()));
+            assert_eq!(decoded, Some(Ok(())), "{kind}");
+        }
+        for heading in headings {
+            let (kind, keys) = kind_and_keys(&heading);
+            let decoded = HeadingSpec::decode_keys(&kind, keys).map(|r| r.map_err(|e| e.to_string()));
+            assert_eq!(decoded, Some(Ok(())), "{kind}");
+        }
+        assert!(PathSpec::decode_keys("spiral", toml::Value::Table(toml::Table::new())).is_none());
+        assert!(HeadingSpec::decode_keys("spin", toml::Value::Table(toml::Table::new())).is_none());
     }
 
     #[test]
