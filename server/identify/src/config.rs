@@ -2,7 +2,8 @@
 
 use std::path::PathBuf;
 
-use quadzen_sim::{DragCoefficients, Scenario};
+use quadzen_sim::scenario::RunSpec;
+use quadzen_sim::{DragCoefficients, Scenario, ScenarioError};
 
 use crate::coefficient::Coefficient;
 use crate::error::IdentifyError;
@@ -146,16 +147,21 @@ impl IdentifyConfig {
     }
 
     /// The scenario as every cost evaluation flies it: `warmup_loops` unmeasured loops, then
-    /// `loops` measured ones.
+    /// `loops` measured ones, within the ranges of a scenario's `run.warmup_loops` and
+    /// `run.loops`.
     pub fn flight_scenario(&self) -> Result<Scenario, IdentifyError> {
-        let period = self
-            .scenario
-            .reference
-            .period()
-            .ok_or_else(|| IdentifyError::NotPeriodic { scenario: self.scenario.name.clone() })?;
+        if self.scenario.reference.period().is_none() {
+            return Err(IdentifyError::NotPeriodic { scenario: self.scenario.name.clone() });
+        }
         let mut s = self.scenario.clone();
-        s.warmup = self.warmup_loops * period;
-        s.duration = self.loops * period;
+        let run = RunSpec { loops: Some(self.loops), warmup_loops: Some(self.warmup_loops), ..RunSpec::default() };
+        s.set_run(run).map_err(|e| match e {
+            ScenarioError::Invalid { key, value, allowed, .. } => {
+                let what = if key == "run.warmup_loops" { "warmup_loops" } else { "loops" };
+                IdentifyError::BadSetting { what, value, allowed }
+            }
+            other => IdentifyError::Internal(other.to_string()),
+        })?;
         Ok(s)
     }
 }

@@ -217,9 +217,21 @@ fn bad_settings_are_refused_with_clear_errors() {
     let e = config.set_steps(&[0.1, 0.0]).map(|_| expect_err(&config)).expect("two steps");
     assert!(e.to_string().starts_with("step = 0.1,0"), "{e}");
 
-    let mut config = IdentifyConfig::new(circle);
+    let mut config = IdentifyConfig::new(circle.clone());
     config.loops = 0.0;
     assert!(matches!(expect_err(&config), IdentifyError::BadSetting { what: "loops", .. }));
+
+    // The flights are scenarios: their loops lie within a scenario's `run.loops` and
+    // `run.warmup_loops`.
+    let mut config = IdentifyConfig::new(circle.clone());
+    config.loops = 5000.0;
+    let e = expect_err(&config);
+    assert!(matches!(&e, IdentifyError::BadSetting { what: "loops", .. }), "{e}");
+    assert!(e.to_string().starts_with("loops = 5000: a number of loops"), "{e}");
+    let mut config = IdentifyConfig::new(circle);
+    config.warmup_loops = 5000.0;
+    let e = expect_err(&config);
+    assert!(matches!(&e, IdentifyError::BadSetting { what: "warmup_loops", .. }), "{e}");
 
     let e = expect_err(&IdentifyConfig::new(load("hover")));
     assert!(matches!(&e, IdentifyError::NotPeriodic { scenario } if scenario == "hover"), "{e}");

@@ -173,6 +173,31 @@ fn decoding_errors_inside_trajectory_and_heading_name_the_key_and_its_line() {
     }
 }
 
+/// `set_run` checks a new `[run]` as a file's is checked, and leaves the scenario as it was
+/// when the check fails.
+#[test]
+fn set_run_checks_the_run_as_the_file_does() {
+    use quadzen_sim::scenario::RunSpec;
+    let mut s = Scenario::from_toml(GOOD, "good.toml").expect("parses");
+    let period = s.reference.period().expect("a constant-speed circle repeats");
+    s.set_run(RunSpec { loops: Some(3.0), warmup_loops: Some(0.5), ..RunSpec::default() }).expect("valid");
+    assert_eq!((s.warmup, s.duration), (0.5 * period, 3.0 * period));
+    assert_eq!(s.file.run.loops, Some(3.0));
+    for (run, key) in [
+        (RunSpec { loops: Some(5000.0), ..RunSpec::default() }, "run.loops"),
+        (RunSpec { duration: Some(1.0), warmup_loops: Some(-1.0), ..RunSpec::default() }, "run.warmup_loops"),
+        (RunSpec { duration: Some(1.0), loops: Some(1.0), ..RunSpec::default() }, "run"),
+    ] {
+        match s.set_run(run) {
+            Err(ScenarioError::Invalid { source_name, key: k, .. }) => {
+                assert_eq!((source_name.as_str(), k.as_str()), ("t", key));
+            }
+            other => panic!("expected an error naming {key}, got {other:?}"),
+        }
+        assert_eq!((s.warmup, s.duration), (0.5 * period, 3.0 * period));
+    }
+}
+
 #[test]
 fn zero_control_rate_is_rejected() {
     let msg = error_of(&format!("{GOOD}\n[controller]\nrate_hz = 0.0\n"));

@@ -49,6 +49,16 @@ impl Invalid {
     pub fn number(key: impl Into<String>, x: f64, allowed: impl Into<String>) -> Self {
         Self::new(key, number(x), allowed)
     }
+
+    /// The scenario error, naming `source_name` (a path or a built-in name).
+    pub fn in_source(self, source_name: &str) -> ScenarioError {
+        ScenarioError::Invalid {
+            source_name: source_name.to_string(),
+            key: self.key,
+            value: self.value,
+            allowed: self.allowed,
+        }
+    }
 }
 
 impl From<TrajectoryError> for Invalid {

@@ -73,12 +73,7 @@ impl Scenario {
 
     /// Validates an already decoded file.
     pub fn from_file(file: ScenarioFile, source_name: &str) -> Result<Self, ScenarioError> {
-        resolve(file).map_err(|e| ScenarioError::Invalid {
-            source_name: source_name.to_string(),
-            key: e.key,
-            value: e.value,
-            allowed: e.allowed,
-        })
+        resolve(file).map_err(|e| e.in_source(source_name))
     }
 
     /// Switches the controller variant, keeping the scenario's gains. `drag` replaces the
@@ -89,6 +84,19 @@ impl Scenario {
             self.file.controller.drag = d;
         }
         self.controller.drag = variant.drag(self.file.controller.drag);
+    }
+
+    /// Replaces the `[run]` section: the warm-up and the measured time, checked as in a file
+    /// (each key's range, loops only on a periodic trajectory, and the cap on the episode's
+    /// control steps). An error names the scenario's name as its source and leaves the
+    /// scenario unchanged.
+    pub fn set_run(&mut self, run: RunSpec) -> Result<(), ScenarioError> {
+        let (warmup, duration) =
+            run_times(&run, self.reference.period(), self.control_hz).map_err(|e| e.in_source(&self.name))?;
+        self.warmup = warmup;
+        self.duration = duration;
+        self.file.run = run;
+        Ok(())
     }
 
     /// A flight of this scenario, reset with its seed.
@@ -160,8 +168,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
 
     let reference = file.trajectory.build(&file.heading)?;
 
-    let (warmup, duration) = file.run.resolve(reference.period())?;
-    check_episode_steps(&file.run, warmup, duration, c.rate_hz)?;
+    let (warmup, duration) = run_times(&file.run, reference.period(), c.rate_hz)?;
     file.env.validate()?;
     check_commands_in_flight(b::LATENCY.key, plant.latency, c.rate_hz)?;
     if let Some([_, hi]) = file.env.randomize.latency {
@@ -185,6 +192,14 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         env: file.env.clone(),
         file,
     })
+}
+
+/// The warm-up and the measured time of `run`, s, on a trajectory of `period` flown at
+/// `control_hz`.
+fn run_times(run: &RunSpec, period: Option<f64>, control_hz: f64) -> Result<(f64, f64), Invalid> {
+    let (warmup, duration) = run.resolve(period)?;
+    check_episode_steps(run, warmup, duration, control_hz)?;
+    Ok((warmup, duration))
 }
 
 /// Control steps of warm-up plus duration, as `Scenario::total_steps` counts them; a float
