@@ -42,14 +42,14 @@ pub(crate) struct ProblemKey {
 
 impl ProblemKey {
     pub(crate) fn new(config: &IdentifyConfig) -> Result<Self, IdentifyError> {
-        let mut file = config.scenario.file.clone();
+        let mut file = config.scenario.file().clone();
         file.run = Default::default();
         file.controller.variant = ControllerVariant::DragAware;
         file.controller.drag = DragCoefficients::NONE;
         let scenario = serde_json::to_value(&file)
             .map_err(|e| IdentifyError::Internal(format!("describing the scenario for the checkpoint: {e}")))?;
         Ok(Self {
-            scenario_name: config.scenario.name.clone(),
+            scenario_name: config.scenario.name().to_string(),
             scenario,
             params: config.params.clone(),
             start: config.start,

@@ -140,8 +140,8 @@ impl IdentifyConfig {
         if !self.warmup_loops.is_finite() || self.warmup_loops < 0.0 {
             return Err(IdentifyError::setting("warmup_loops", self.warmup_loops, "a number of loops >= 0"));
         }
-        if self.scenario.reference.period().is_none() {
-            return Err(IdentifyError::NotPeriodic { scenario: self.scenario.name.clone() });
+        if self.scenario.reference().period().is_none() {
+            return Err(IdentifyError::NotPeriodic { scenario: self.scenario.name().to_string() });
         }
         Ok(())
     }
@@ -150,8 +150,8 @@ impl IdentifyConfig {
     /// `loops` measured ones, within the ranges of a scenario's `run.warmup_loops` and
     /// `run.loops`.
     pub fn flight_scenario(&self) -> Result<Scenario, IdentifyError> {
-        if self.scenario.reference.period().is_none() {
-            return Err(IdentifyError::NotPeriodic { scenario: self.scenario.name.clone() });
+        if self.scenario.reference().period().is_none() {
+            return Err(IdentifyError::NotPeriodic { scenario: self.scenario.name().to_string() });
         }
         let mut s = self.scenario.clone();
         let run = RunSpec { loops: Some(self.loops), warmup_loops: Some(self.warmup_loops), ..RunSpec::default() };

@@ -19,7 +19,7 @@ use crate::coefficient::Coefficient;
 /// L = `crash.max_position_error`, hence E_a < L; a crashed flight costs L (2 - f), with f the
 /// fraction of its control steps it flew, so earlier crashes cost more, up to 2 L.
 pub fn flight_cost(scenario: &Scenario, report: &FlightReport) -> f64 {
-    let limit = scenario.crash.max_position_error;
+    let limit = scenario.crash().max_position_error;
     let e_a = report.tracking.rmse;
     if report.crash.is_none() && report.tracking.samples > 0 && e_a.is_finite() {
         return e_a;

@@ -42,8 +42,8 @@ fn constant_drag_circle(dx: f64, dy: f64) -> Scenario {
         "#
     );
     let s = Scenario::from_toml(&text, "constant-drag circle").unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(s.plant.noise, Default::default());
-    assert_eq!(s.plant.wind, Default::default());
+    assert_eq!(s.plant().noise, Default::default());
+    assert_eq!(s.plant().wind, Default::default());
     s
 }
 
@@ -171,14 +171,14 @@ fn the_controller_fragment_is_accepted_by_a_scenario_as_it_is() {
     }
     let patched = format!("{}\n{fragment}", kept.join("\n"));
     let s = Scenario::from_toml(&patched, "circle with the fragment").unwrap_or_else(|e| panic!("{e}\n{patched}"));
-    assert_eq!(s.variant, ControllerVariant::DragAware);
-    assert_eq!(s.controller.drag, o.coefficients);
+    assert_eq!(s.variant(), ControllerVariant::DragAware);
+    assert_eq!(s.controller().drag, o.coefficients);
 }
 
 #[test]
 fn crashes_cost_a_large_finite_amount_never_nan() {
     let config = IdentifyConfig::new(load("circle"));
-    let limit = config.scenario.crash.max_position_error;
+    let limit = config.scenario.crash().max_position_error;
     for drag in [
         DragCoefficients { dx: 40.0, dy: -40.0, dz: 0.0, kh: 0.0 },
         DragCoefficients { dx: f64::NAN, dy: 0.0, dz: 0.0, kh: 0.0 },
@@ -284,8 +284,9 @@ fn unreadable_corrupt_and_foreign_checkpoints_are_refused_with_clear_errors() {
     config.loops = 2.0;
     let e = expect_err(&config);
     assert!(matches!(e, IdentifyError::CheckpointMismatch { .. }), "{e}");
-    let mut changed = circle.clone();
-    changed.file.plant.kh = Some(0.0);
+    let mut file = circle.file().clone();
+    file.plant.kh = Some(0.0);
+    let changed = Scenario::from_file(file, "circle with k_h = 0").unwrap_or_else(|e| panic!("{e}"));
     let e = expect_err(&with_checkpoint(changed, &path));
     assert!(e.to_string().contains("scenario `circle` differs"), "{e}");
 

@@ -36,9 +36,9 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         None => None,
     };
     if let Some(rec) = &recording {
-        let names: Vec<String> = scenarios.iter().map(|s| s.name.clone()).collect();
+        let names: Vec<String> = scenarios.iter().map(|s| s.name().to_string()).collect();
         for s in &scenarios {
-            viz::log_scene(rec, &s.name, &s.reference, s.warmup + s.duration)?;
+            viz::log_scene(rec, s.name(), s.reference(), s.warmup() + s.duration())?;
         }
         viz::send_blueprint(rec, &names)?;
     }
@@ -63,10 +63,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                         Some(rec) => Some(
                             viz::FlightLogger::new(
                                 rec,
-                                &s.name,
+                                s.name(),
                                 condition,
                                 viz::color_for(condition, k),
-                                &s.plant.vehicle,
+                                &s.plant().vehicle,
                                 k % CONDITIONS.len() == 0,
                             )?
                             .with_every(args.viewer.rerun_every),
@@ -84,7 +84,7 @@ pub fn run(args: &EvalArgs) -> Result<()> {
                     if let Some(l) = logger {
                         l.finish()?;
                     }
-                    Ok(Row { trajectory: s.name.clone(), condition, report, bins })
+                    Ok(Row { trajectory: s.name().to_string(), condition, report, bins })
                 })
             })
             .collect();
@@ -131,10 +131,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         );
     }
     for s in &scenarios {
-        if is_ramp(&s.path) {
-            println!("\n{}: RMS |E_p| by reference speed (P Fig. 6-7)", s.name);
+        if is_ramp(s.path()) {
+            println!("\n{}: RMS |E_p| by reference speed (P Fig. 6-7)", s.name());
             let cols: Vec<(&str, &SpeedBins)> =
-                rows.iter().filter(|r| r.trajectory == s.name).map(|r| (r.condition, &r.bins)).collect();
+                rows.iter().filter(|r| r.trajectory == s.name()).map(|r| (r.condition, &r.bins)).collect();
             if let Some((_, first)) = cols.first() {
                 first.print(&cols);
             }

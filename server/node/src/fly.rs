@@ -33,11 +33,11 @@ pub fn run(args: &FlyArgs) -> Result<()> {
         Some(sink) => match viz::open(sink, "quadzen fly", None)? {
             Some(rec) => {
                 let run = run_label(&scenario);
-                viz::log_scene(&rec, &scenario.name, &scenario.reference, scenario.warmup + scenario.duration)?;
-                viz::send_blueprint(&rec, std::slice::from_ref(&scenario.name))?;
+                viz::log_scene(&rec, scenario.name(), scenario.reference(), scenario.warmup() + scenario.duration())?;
+                viz::send_blueprint(&rec, &[scenario.name().to_string()])?;
                 let color = viz::color_for(&run, 0);
                 Some(
-                    viz::FlightLogger::new(&rec, &scenario.name, &run, color, &scenario.plant.vehicle, true)?
+                    viz::FlightLogger::new(&rec, scenario.name(), &run, color, &scenario.plant().vehicle, true)?
                         .with_every(args.viewer.rerun_every),
                 )
             }
@@ -70,7 +70,7 @@ pub fn run(args: &FlyArgs) -> Result<()> {
     }
     if args.json {
         let value = serde_json::json!({
-            "scenario": scenario.name,
+            "scenario": scenario.name(),
             "controller": controller_label(&scenario),
             "max_cm": 100.0 * report.tracking.max,
             "std_cm": 100.0 * report.tracking.std,
@@ -81,7 +81,7 @@ pub fn run(args: &FlyArgs) -> Result<()> {
         println!("{value}");
     } else {
         print_report(&scenario, &report);
-        if is_ramp(&scenario.path) {
+        if is_ramp(scenario.path()) {
             println!("\nE_a by reference speed (P Fig. 6-7):");
             bins.print(&[("cm", &bins)]);
         }
@@ -91,24 +91,24 @@ pub fn run(args: &FlyArgs) -> Result<()> {
 
 /// The run's name in the viewer: the controller variant.
 pub fn run_label(s: &Scenario) -> String {
-    match s.variant {
+    match s.variant() {
         ControllerVariant::NoDrag => "no-drag".into(),
         ControllerVariant::DragAware => "drag-aware".into(),
     }
 }
 
 pub fn controller_label(s: &Scenario) -> String {
-    match s.variant {
+    match s.variant() {
         ControllerVariant::NoDrag => "no-drag".into(),
         ControllerVariant::DragAware => {
-            let d = s.controller.drag;
+            let d = s.controller().drag;
             format!("drag-aware (dx {}, dy {}, dz {}, kh {})", d.dx, d.dy, d.dz, d.kh)
         }
     }
 }
 
 fn print_report(s: &Scenario, r: &FlightReport) {
-    println!("scenario   {}  ({})", s.name, s.description);
+    println!("scenario   {}  ({})", s.name(), s.description());
     println!("controller {}", controller_label(s));
     println!(
         "max |E_p| {:7.2} cm   std |E_p| {:6.2} cm   E_a {:7.2} cm   over {} control cycles",

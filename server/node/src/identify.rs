@@ -109,17 +109,17 @@ pub fn run(args: &IdentifyArgs) -> Result<()> {
         bar.set_position(r.iteration);
     });
     bar.finish_and_clear();
-    let outcome = outcome.with_context(|| format!("identifying {params} on scenario `{}`", config.scenario.name))?;
+    let outcome = outcome.with_context(|| format!("identifying {params} on scenario `{}`", config.scenario.name()))?;
     let elapsed = started.elapsed();
 
     if let Some(path) = &args.out {
-        let text = controller_toml(&outcome, &config.scenario.name, &params);
+        let text = controller_toml(&outcome, config.scenario.name(), &params);
         std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
         check_fragment(path, &outcome.coefficients)?;
     }
     if args.json {
         let value = serde_json::json!({
-            "scenario": config.scenario.name,
+            "scenario": config.scenario.name(),
             "params": params,
             "loops": config.loops,
             "warmup_loops": config.warmup_loops,
@@ -161,7 +161,7 @@ fn print_summary(args: &IdentifyArgs, config: &IdentifyConfig, o: &IdentifyOutco
     println!(
         "identify   {} on `{}`: {} measured loop(s) per flight after {} warm-up loop(s)",
         names(&config.params),
-        config.scenario.name,
+        config.scenario.name(),
         config.loops,
         config.warmup_loops
     );

@@ -25,7 +25,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("control_step");
 
     // Re-start the flight every loop so it never leaves the circle.
-    let loop_steps = (realistic.reference.period().unwrap_or(1.0) * realistic.control_hz) as usize;
+    let loop_steps = (realistic.reference().period().unwrap_or(1.0) * realistic.control_hz()) as usize;
     for (name, s) in [("realistic_55hz_1khz", &realistic), ("ideal_55hz_1khz", &ideal)] {
         let mut flight = s.flight();
         let mut k = 0;

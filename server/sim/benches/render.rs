@@ -17,9 +17,9 @@ const PATH_POINTS: usize = 500;
 
 fn bench(c: &mut Criterion) {
     let scenario = Scenario::from_toml(CIRCLE, "circle.toml").expect("circle.toml parses");
-    let period = scenario.reference.period().expect("the circle repeats");
+    let period = scenario.reference().period().expect("the circle repeats");
     let path: Vec<Vec3> =
-        (0..=PATH_POINTS).map(|i| scenario.reference.sample(period * i as f64 / PATH_POINTS as f64).p).collect();
+        (0..=PATH_POINTS).map(|i| scenario.reference().sample(period * i as f64 / PATH_POINTS as f64).p).collect();
 
     // Fly long enough to fill the trail, one point per control step as a viewer would.
     let mut flight = scenario.flight();
@@ -30,7 +30,7 @@ fn bench(c: &mut Criterion) {
         last = flight.step();
     }
     assert!(flight.crashed().is_none(), "the circle flight should not crash");
-    let vehicle = &scenario.plant.vehicle;
+    let vehicle = &scenario.plant().vehicle;
     let scene = Scene {
         p: last.p,
         q: last.q,

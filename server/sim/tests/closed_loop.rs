@@ -19,7 +19,7 @@ fn load(name: &str) -> Scenario {
 fn e_a(mut s: Scenario, variant: ControllerVariant, drag: Option<DragCoefficients>) -> f64 {
     s.set_controller(variant, drag);
     let report = fly(&s, |_, _| {});
-    assert_eq!(report.crash, None, "{} with {variant:?} crashed", s.name);
+    assert_eq!(report.crash, None, "{} with {variant:?} crashed", s.name());
     report.tracking.rmse
 }
 

@@ -40,7 +40,7 @@ fn zero_residual_flies_exactly_the_baseline() {
     fly(&s, |rec, _| baseline.push(rec.p));
     let mut batch = TrackEnvBatch::new(s.clone(), 1, 0, AutoresetMode::Disabled);
     let mut out = BatchOutput::default();
-    batch.reset(Some(&[s.seed]), None, &mut out).expect("reset");
+    batch.reset(Some(&[s.seed()]), None, &mut out).expect("reset");
     let mut positions = vec![batch.envs()[0].flight().plant().state().p];
     for _ in 1..baseline.len() {
         batch.step(&[0.0; 4], &mut out).expect("step");
@@ -69,7 +69,7 @@ fn same_seed_and_actions_give_identical_episodes_and_different_seeds_differ() {
 fn observation_length_matches_the_space_and_values_are_finite() {
     for extra in ["", "[env]\nattitude = \"six_d\"\naction_mode = \"ctbr\"\nhorizons = [0.2]\n"] {
         let s = scenario(extra, 1.0);
-        let space = observation_space(&s.env);
+        let space = observation_space(s.env());
         let mut batch = TrackEnvBatch::new(s, 2, 0, AutoresetMode::NextStep);
         let mut out = BatchOutput::default();
         batch.reset(None, None, &mut out).expect("reset");

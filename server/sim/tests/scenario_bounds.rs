@@ -405,7 +405,7 @@ fn random_trajectory_terms_are_capped() {
 fn observation_horizons_are_capped_in_number_and_time() {
     let horizons = |hs: &[f64]| format!("{CIRCLE}[env]\nhorizons = {hs:?}\n");
     let s = accepted(&horizons(&[10.0; 16]));
-    assert_eq!(quadzen_sim::env::observation_space(&s.env).len(), 3 + 3 + 9 + 3 + 16 * 3 + 4 + 4);
+    assert_eq!(quadzen_sim::env::observation_space(s.env()).len(), 3 + 3 + 9 + 3 + 16 * 3 + 4 + 4);
     let msg = refused(&horizons(&[0.1; 17]), "env.horizons");
     assert!(msg.contains("(17 entries)") && msg.contains("between 0 and 16"), "{msg}");
     accepted(&horizons(&[]));

@@ -179,10 +179,10 @@ fn decoding_errors_inside_trajectory_and_heading_name_the_key_and_its_line() {
 fn set_run_checks_the_run_as_the_file_does() {
     use quadzen_sim::scenario::RunSpec;
     let mut s = Scenario::from_toml(GOOD, "good.toml").expect("parses");
-    let period = s.reference.period().expect("a constant-speed circle repeats");
+    let period = s.reference().period().expect("a constant-speed circle repeats");
     s.set_run(RunSpec { loops: Some(3.0), warmup_loops: Some(0.5), ..RunSpec::default() }).expect("valid");
-    assert_eq!((s.warmup, s.duration), (0.5 * period, 3.0 * period));
-    assert_eq!(s.file.run.loops, Some(3.0));
+    assert_eq!((s.warmup(), s.duration()), (0.5 * period, 3.0 * period));
+    assert_eq!(s.file().run.loops, Some(3.0));
     for (run, key) in [
         (RunSpec { loops: Some(5000.0), ..RunSpec::default() }, "run.loops"),
         (RunSpec { duration: Some(1.0), warmup_loops: Some(-1.0), ..RunSpec::default() }, "run.warmup_loops"),
@@ -194,7 +194,7 @@ fn set_run_checks_the_run_as_the_file_does() {
             }
             other => panic!("expected an error naming {key}, got {other:?}"),
         }
-        assert_eq!((s.warmup, s.duration), (0.5 * period, 3.0 * period));
+        assert_eq!((s.warmup(), s.duration()), (0.5 * period, 3.0 * period));
     }
 }
 

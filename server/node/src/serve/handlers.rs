@@ -252,13 +252,13 @@ impl Server {
         let reply_tail = MakeReply {
             handle: 0,
             num_envs: n as u32,
-            observation: space(observation_space(&scenario.env)),
-            action: space(action_space(scenario.env.action_mode)),
+            observation: space(observation_space(scenario.env())),
+            action: space(action_space(scenario.env().action_mode)),
             privileged_names: PRIVILEGED_NAMES.map(String::from).into(),
-            control_dt: 1.0 / scenario.control_hz,
+            control_dt: 1.0 / scenario.control_hz(),
             max_episode_steps: scenario.total_steps() as u64,
-            scenario_name: scenario.name.clone(),
-            action_mode: match scenario.env.action_mode {
+            scenario_name: scenario.name().to_string(),
+            action_mode: match scenario.env().action_mode {
                 ActionMode::Residual => "residual",
                 ActionMode::Ctbr => "ctbr",
                 ActionMode::None => "none",

@@ -28,7 +28,7 @@ pub struct Frames {
 
 /// The reference of `env`'s episode (randomised scenarios draw one per episode).
 fn sample_path(env: &TrackEnv) -> Vec<Vec3> {
-    let duration = env.scenario().warmup + env.scenario().duration;
+    let duration = env.scenario().warmup() + env.scenario().duration();
     let reference = env.flight().reference();
     (0..=PATH_POINTS).map(|k| reference.sample(duration * k as f64 / PATH_POINTS as f64).p).collect()
 }

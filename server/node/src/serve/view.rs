@@ -86,8 +86,8 @@ pub fn open(req: &ViewRequest<'_>, scenario: &Scenario, num_envs: usize) -> Resu
     let Some(rec) = viz::open(req.sink, "quadzen serve", recording_id)? else {
         return Ok((Vec::new(), format!("no rerun viewer reachable for `{spec}`; the envs run without viewing")));
     };
-    let scene = scenario.name.clone();
-    viz::log_scene(&rec, &scene, &scenario.reference, scenario.warmup + scenario.duration)?;
+    let scene = scenario.name().to_string();
+    viz::log_scene(&rec, &scene, scenario.reference(), scenario.warmup() + scenario.duration())?;
     viz::send_blueprint(&rec, std::slice::from_ref(&scene))?;
     let viewers = indices
         .iter()
@@ -95,7 +95,7 @@ pub fn open(req: &ViewRequest<'_>, scenario: &Scenario, num_envs: usize) -> Resu
         .map(|(k, &env)| {
             let run = run_name(req.run, env, indices.len());
             let color = viz::color_for(&run, color_slot(req.run, k));
-            FlightLogger::new(&rec, &scene, &run, color, &scenario.plant.vehicle, k == 0)
+            FlightLogger::new(&rec, &scene, &run, color, &scenario.plant().vehicle, k == 0)
                 .map(|logger| EnvViewer { env, logger })
         })
         .collect::<Result<Vec<_>>>()?;

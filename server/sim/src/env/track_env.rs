@@ -69,7 +69,7 @@ impl TrackEnv {
     /// An environment over `scenario`, its episode stream seeded with `seed`. Call `reset`
     /// before `step`.
     pub fn new(scenario: Arc<Scenario>, seed: u64) -> Self {
-        let spec = scenario.env.clone();
+        let spec = scenario.env().clone();
         let obs_len = observation_space(&spec).len();
         Self {
             flight: scenario.flight(),
@@ -118,15 +118,15 @@ impl TrackEnv {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
         let r = &self.spec.randomize;
-        let plant = randomize::plant(&self.scenario.plant, r, &mut self.rng);
-        let (path, path_seed) = randomize::path(&self.scenario.path, r, &mut self.rng);
+        let plant = randomize::plant(self.scenario.plant(), r, &mut self.rng);
+        let (path, path_seed) = randomize::path(self.scenario.path(), r, &mut self.rng);
         let built = match path_seed {
-            Some(s) => path.build_with_seed(&self.scenario.heading, s),
-            None => path.build(&self.scenario.heading),
+            Some(s) => path.build_with_seed(self.scenario.heading(), s),
+            None => path.build(self.scenario.heading()),
         };
         // The scenario validated its path; a randomised copy that fails (a scale making a
         // value invalid) falls back to the scenario's own reference.
-        self.flight.set_reference(built.unwrap_or_else(|_| self.scenario.reference.clone()));
+        self.flight.set_reference(built.unwrap_or_else(|_| self.scenario.reference().clone()));
         self.flight.set_plant(plant);
         let noise_seed = self.rng.random::<u64>();
         self.flight.reset(noise_seed);
@@ -187,7 +187,7 @@ impl TrackEnv {
                 }
             }
             ActionMode::Ctbr => {
-                let v = &self.scenario.plant.vehicle;
+                let v = &self.scenario.plant().vehicle;
                 let (lo, hi) = (v.collective_min(), v.collective_max());
                 let r = &self.spec.ctbr.rates;
                 RateCommand {
@@ -308,7 +308,7 @@ mod tests {
     #[test]
     fn residual_command_is_the_observed_nominal_plus_the_scaled_action() {
         let s = scenario("residual");
-        let b = s.env.residual;
+        let b = s.env().residual;
         let bounds = [b.collective, b.rates[0], b.rates[1], b.rates[2]];
         let mut env = TrackEnv::new(s, 3);
         let d = env.observation_len();
@@ -344,7 +344,7 @@ mod tests {
         crate::fly(&s, |rec, _| baseline.push(rec.command));
         let mut env = TrackEnv::new(s.clone(), 0);
         let mut obs = vec![0.0; env.observation_len()];
-        env.reset(Some(s.seed), &mut obs);
+        env.reset(Some(s.seed()), &mut obs);
         for (k, nominal) in baseline.iter().enumerate() {
             let command = env.step(&action(k), &mut obs).info.command;
             let expected = [nominal.c_cmd, nominal.w_des.x, nominal.w_des.y, nominal.w_des.z].map(|x| x as f32);

@@ -29,38 +29,44 @@ use crate::plant::PlantParams;
 use crate::trajectory::{HeadingSpec, PathSpec, Reference};
 
 /// A validated scenario, ready to fly.
+///
+/// The decoded [`ScenarioFile`] is turned once into a `Scenario` by
+/// [`from_file`](Self::from_file) (or [`from_toml`](Self::from_toml)), which checks every
+/// value; the fields are private, so what was checked stays so. Read them through the
+/// accessors; [`set_controller`](Self::set_controller) and [`set_run`](Self::set_run), which
+/// check what they change, are the only ways to change a scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
     /// Short name.
-    pub name: String,
+    name: String,
     /// What it is for.
-    pub description: String,
+    description: String,
     /// Seeds noise, wind and random trajectories.
-    pub seed: u64,
+    seed: u64,
     /// The plant, with the vehicle inside.
-    pub plant: PlantParams,
+    plant: PlantParams,
     /// Controller variant as written (for reports).
-    pub variant: ControllerVariant,
+    variant: ControllerVariant,
     /// The controller's drag model and gains (drag zero for `no-drag`).
-    pub controller: ControllerParams,
+    controller: ControllerParams,
     /// Control rate, Hz.
-    pub control_hz: f64,
+    control_hz: f64,
     /// The path as written, kept so that randomised copies can be built per seed.
-    pub path: PathSpec,
+    path: PathSpec,
     /// The heading as written.
-    pub heading: HeadingSpec,
+    heading: HeadingSpec,
     /// The built reference.
-    pub reference: Reference,
+    reference: Reference,
     /// Warm-up before the metrics start, s.
-    pub warmup: f64,
+    warmup: f64,
     /// Measured flight time after the warm-up, s.
-    pub duration: f64,
+    duration: f64,
     /// Crash limits.
-    pub crash: CrashLimits,
+    crash: CrashLimits,
     /// The RL environment's settings.
-    pub env: EnvSpec,
+    env: EnvSpec,
     /// The decoded file, for echoing the configuration.
-    pub file: ScenarioFile,
+    file: ScenarioFile,
 }
 
 impl Scenario {
@@ -74,6 +80,82 @@ impl Scenario {
     /// Validates an already decoded file.
     pub fn from_file(file: ScenarioFile, source_name: &str) -> Result<Self, ScenarioError> {
         resolve(file).map_err(|e| e.in_source(source_name))
+    }
+
+    /// Short name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// What it is for.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+
+    /// Seeds noise, wind and random trajectories.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The plant, with the vehicle inside.
+    pub fn plant(&self) -> &PlantParams {
+        &self.plant
+    }
+
+    /// Controller variant (for reports); [`set_controller`](Self::set_controller) switches it.
+    pub fn variant(&self) -> ControllerVariant {
+        self.variant
+    }
+
+    /// The controller's drag model and gains (drag zero for `no-drag`).
+    pub fn controller(&self) -> ControllerParams {
+        self.controller
+    }
+
+    /// Control rate, Hz.
+    pub fn control_hz(&self) -> f64 {
+        self.control_hz
+    }
+
+    /// The path as written, kept so that randomised copies can be built per seed.
+    pub fn path(&self) -> &PathSpec {
+        &self.path
+    }
+
+    /// The heading as written.
+    pub fn heading(&self) -> &HeadingSpec {
+        &self.heading
+    }
+
+    /// The reference built from [`path`](Self::path) and [`heading`](Self::heading).
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// Warm-up before the metrics start, s.
+    pub fn warmup(&self) -> f64 {
+        self.warmup
+    }
+
+    /// Measured flight time after the warm-up, s.
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// Crash limits.
+    pub fn crash(&self) -> CrashLimits {
+        self.crash
+    }
+
+    /// The RL environment's settings.
+    pub fn env(&self) -> &EnvSpec {
+        &self.env
+    }
+
+    /// The decoded file, for echoing the configuration. [`set_controller`](Self::set_controller)
+    /// writes new drag coefficients into it; the variant stays as written.
+    pub fn file(&self) -> &ScenarioFile {
+        &self.file
     }
 
     /// Switches the controller variant, keeping the scenario's gains. `drag` replaces the
