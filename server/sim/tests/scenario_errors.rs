@@ -1,6 +1,6 @@
 //! Bad scenario text gives errors that name the source, the key and what is allowed.
 
-use quadzen_sim::Scenario;
+use quadzen_sim::{Scenario, ScenarioError};
 
 const GOOD: &str = r#"
 name = "t"
@@ -76,6 +76,126 @@ fn negative_latency_names_key_value_and_range() {
 fn negative_radius_names_the_trajectory_key() {
     let msg = error_of(&GOOD.replace("radius = 1.8", "radius = -1.8"));
     assert_mentions(&msg, &["bad.toml", "trajectory.radius", "-1.8"]);
+}
+
+/// The key and value of a scenario's value error; panics on a parse error or none.
+fn invalid_key_of(text: &str) -> (String, String) {
+    match Scenario::from_toml(text, "bad.toml") {
+        Err(ScenarioError::Invalid { key, value, .. }) => (key, value),
+        Err(other) => panic!("expected a value error, got `{other}` for:\n{text}"),
+        Ok(_) => panic!("expected an error for:\n{text}"),
+    }
+}
+
+/// Every trajectory and heading check names its own dotted key as the error's key, not just
+/// somewhere in the message (the error once said `trajectory` = (see message) with the real
+/// key inside the text).
+#[test]
+fn every_trajectory_and_heading_error_names_its_key() {
+    let trajectory = |body: &str| GOOD.replace("kind = \"circle\"\nradius = 1.8\nspeed = 4.0", body);
+    let cases = [
+        (trajectory("kind = \"circle\"\nradius = -1.0"), "trajectory.radius", "-1"),
+        (trajectory("kind = \"circle\"\nspeed = 0.0"), "trajectory.speed", "0"),
+        (trajectory("kind = \"circle\"\ncenter = [0.0, nan, 1.0]"), "trajectory.center[1]", "NaN"),
+        (trajectory("kind = \"circle\"\nphase = inf"), "trajectory.phase", "inf"),
+        (trajectory("kind = \"circle\"\nramp = { duration = 0.0 }"), "trajectory.ramp.duration", "0"),
+        (trajectory("kind = \"circle\"\nramp = { max_speed = -2.0 }"), "trajectory.ramp.max_speed", "-2"),
+        (
+            trajectory("kind = \"circle\"\nspeed = 4.0\nramp = { max_speed = 5.0 }"),
+            "trajectory.speed",
+            "(given with `trajectory.ramp`)",
+        ),
+        (
+            trajectory("kind = \"lemniscate\"\nspeed = 4.0\nramp = { max_speed = 5.0 }"),
+            "trajectory.speed",
+            "(given with `trajectory.ramp`)",
+        ),
+        (trajectory("kind = \"lemniscate\"\nsize = 0.0"), "trajectory.size", "0"),
+        (trajectory("kind = \"lemniscate\"\nspeed = nan"), "trajectory.speed", "NaN"),
+        (trajectory("kind = \"hover\"\nposition = [inf, 0.0, 0.0]"), "trajectory.position[0]", "inf"),
+        (trajectory("kind = \"random\"\nmin_period = 5.0\nmax_period = 4.0"), "trajectory.min_period", "5"),
+        (trajectory("kind = \"random\"\nmin_period = 0.0"), "trajectory.min_period", "0"),
+        (trajectory("kind = \"random\"\nmax_period = 0.0"), "trajectory.max_period", "0"),
+        (trajectory("kind = \"random\"\nterms = 0"), "trajectory.terms", "0"),
+        (trajectory("kind = \"random\"\nextent = [1.0, -1.0, 0.0]"), "trajectory.extent[1]", "-1"),
+        (trajectory("kind = \"random\"\ncenter = [0.0, 0.0, 1e9]"), "trajectory.center[2]", "1000000000"),
+        (trajectory("kind = \"random\"\nv_max = 0.0"), "trajectory.v_max", "0"),
+        (trajectory("kind = \"random\"\na_max = -1.0"), "trajectory.a_max", "-1"),
+        (format!("{GOOD}[heading]\nkind = \"constant\"\npsi = 1e4\n"), "heading.psi", "10000"),
+        (format!("{GOOD}[heading]\nkind = \"rate\"\npsi0 = -1e4\nrate = 0.1\n"), "heading.psi0", "-10000"),
+        (format!("{GOOD}[heading]\nkind = \"rate\"\nrate = nan\n"), "heading.rate", "NaN"),
+    ];
+    for (text, key, value) in cases {
+        assert_eq!(invalid_key_of(&text), (key.to_string(), value.to_string()), "{text}");
+    }
+}
+
+/// The key and ` (line N)` of a scenario's decoding error; panics on a value error or none.
+fn parse_key_of(text: &str) -> (String, String) {
+    match Scenario::from_toml(text, "bad.toml") {
+        Err(ScenarioError::Parse { key, line, .. }) => (key, line),
+        Err(other) => panic!("expected a decoding error, got `{other}` for:\n{text}"),
+        Ok(_) => panic!("expected an error for:\n{text}"),
+    }
+}
+
+/// A wrong type or an unknown key inside `[trajectory]` or `[heading]` names its dotted key
+/// and its own line, as everywhere else in the file; serde's own error named only the table,
+/// at the table's line. An error of the table as a whole still names the table.
+#[test]
+fn decoding_errors_inside_trajectory_and_heading_name_the_key_and_its_line() {
+    // GOOD's [trajectory] starts on line 5; a replacement of its radius line is line 7.
+    let radius = |line: &str| GOOD.replace("radius = 1.8", line);
+    let random = |line: &str| {
+        GOOD.replace("kind = \"circle\"\nradius = 1.8\nspeed = 4.0", &format!("kind = \"random\"\n{line}"))
+    };
+    let heading = |body: &str| format!("{GOOD}[heading]\n{body}\n");
+    let cases = [
+        (radius("radius = \"abc\""), "trajectory.radius", 7),
+        (radius("radiuss = 1.8"), "trajectory.radiuss", 7),
+        (radius("plane = \"diag\""), "trajectory.plane", 7),
+        (radius("center = [0.0, 0.0]"), "trajectory.center", 7),
+        (radius("ramp = { max_speed = \"x\" }"), "trajectory.ramp.max_speed", 7),
+        (radius("ramp = { time = 2.0 }"), "trajectory.ramp.time", 7),
+        (random("extent = [1.0, \"a\", 1.0]"), "trajectory.extent[1]", 7),
+        (random("terms = 1.5"), "trajectory.terms", 7),
+        (random("seed = -1"), "trajectory.seed", 7),
+        (heading("kind = \"rate\"\nrate = \"x\""), "heading.rate", 11),
+        (heading("kind = \"constant\"\nyaw = 1.0"), "heading.yaw", 11),
+        (heading("kind = \"velocity\"\npsi = 1.0"), "heading.psi", 11),
+        (heading("kind = \"rate\""), "heading", 9),
+        (heading("psi = 1.0"), "heading", 9),
+        (GOOD.replace("kind = \"circle\"\n", ""), "trajectory", 5),
+        (GOOD.replace("kind = \"circle\"", "kind = \"spiral\""), "trajectory.kind", 6),
+    ];
+    for (text, key, line) in cases {
+        assert_eq!(parse_key_of(&text), (key.to_string(), format!(" (line {line})")), "{text}");
+    }
+}
+
+/// `set_run` checks a new `[run]` as a file's is checked, and leaves the scenario as it was
+/// when the check fails.
+#[test]
+fn set_run_checks_the_run_as_the_file_does() {
+    use quadzen_sim::scenario::RunSpec;
+    let mut s = Scenario::from_toml(GOOD, "good.toml").expect("parses");
+    let period = s.reference().period().expect("a constant-speed circle repeats");
+    s.set_run(RunSpec { loops: Some(3.0), warmup_loops: Some(0.5), ..RunSpec::default() }).expect("valid");
+    assert_eq!((s.warmup(), s.duration()), (0.5 * period, 3.0 * period));
+    assert_eq!(s.file().run.loops, Some(3.0));
+    for (run, key) in [
+        (RunSpec { loops: Some(5000.0), ..RunSpec::default() }, "run.loops"),
+        (RunSpec { duration: Some(1.0), warmup_loops: Some(-1.0), ..RunSpec::default() }, "run.warmup_loops"),
+        (RunSpec { duration: Some(1.0), loops: Some(1.0), ..RunSpec::default() }, "run"),
+    ] {
+        match s.set_run(run) {
+            Err(ScenarioError::Invalid { source_name, key: k, .. }) => {
+                assert_eq!((source_name.as_str(), k.as_str()), ("t", key));
+            }
+            other => panic!("expected an error naming {key}, got {other:?}"),
+        }
+        assert_eq!((s.warmup(), s.duration()), (0.5 * period, 3.0 * period));
+    }
 }
 
 #[test]

@@ -77,7 +77,7 @@ mod tests {
     #[test]
     fn residual_command_is_the_observed_nominal_plus_the_scaled_action() {
         let s = scenario("residual");
-        let b = s.env.residual;
+        let b = s.env().residual;
         let bounds = [b.collective, b.rates[0], b.rates[1], b.rates[2]];
         let mut env = TrackEnv::new(s, 3);
         let d = env.observation_len();
@@ -113,7 +113,7 @@ mod tests {
         crate::fly(&s, |rec, _| baseline.push(rec.command));
         let mut env = TrackEnv::new(s.clone(), 0);
         let mut obs = vec![0.0; env.observation_len()];
-        env.reset(Some(s.seed), &mut obs);
+        env.reset(Some(s.seed()), &mut obs);
         for (k, nominal) in baseline.iter().enumerate() {
             let command = env.step(&action(k), &mut obs).info.command;
             let expected = [nominal.c_cmd, nominal.w_des.x, nominal.w_des.y, nominal.w_des.z].map(|x| x as f32);

@@ -51,7 +51,7 @@ impl TrackEnv {
     /// An environment over `scenario`, its episode stream seeded with `seed`. Call `reset`
     /// before `step`.
     pub fn new(scenario: Arc<Scenario>, seed: u64) -> Self {
-        let spec = scenario.env.clone();
+        let spec = scenario.env().clone();
         let obs_len = ObsLayout::new(&spec).len();
         Self {
             flight: scenario.flight(),
@@ -100,15 +100,15 @@ impl TrackEnv {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
         let r = &self.spec.randomize;
-        let plant = randomize::plant(&self.scenario.plant, r, &mut self.rng);
-        let (path, path_seed) = randomize::path(&self.scenario.path, r, &mut self.rng);
+        let plant = randomize::plant(self.scenario.plant(), r, &mut self.rng);
+        let (path, path_seed) = randomize::path(self.scenario.path(), r, &mut self.rng);
         let built = match path_seed {
-            Some(s) => path.build_with_seed(&self.scenario.heading, s),
-            None => path.build(&self.scenario.heading),
+            Some(s) => path.build_with_seed(self.scenario.heading(), s),
+            None => path.build(self.scenario.heading()),
         };
         // The scenario validated its path; a randomised copy that fails (a scale making a
         // value invalid) falls back to the scenario's own reference.
-        self.flight.set_reference(built.unwrap_or_else(|_| self.scenario.reference.clone()));
+        self.flight.set_reference(built.unwrap_or_else(|_| self.scenario.reference().clone()));
         self.flight.set_plant(plant);
         let noise_seed = self.rng.random::<u64>();
         self.flight.reset(noise_seed);
@@ -127,7 +127,7 @@ impl TrackEnv {
             Some(p) => p,
             None => self.flight.observe().1,
         };
-        let cmd = action::rate_command(&self.spec, &self.scenario.plant.vehicle, &a, &nominal.command);
+        let cmd = action::rate_command(&self.spec, &self.scenario.plant().vehicle, &a, &nominal.command);
         self.last_record = Some(self.flight.apply(cmd));
         self.steps += 1;
 

@@ -1,5 +1,7 @@
 //! Errors from reading a scenario.
 
+use crate::trajectory::TrajectoryError;
+
 /// A scenario that could not be read. Every variant names the source (file or built-in name)
 /// and, where it applies, the dotted key and what is allowed.
 #[derive(Debug, thiserror::Error)]
@@ -47,6 +49,29 @@ impl Invalid {
     pub fn number(key: impl Into<String>, x: f64, allowed: impl Into<String>) -> Self {
         Self::new(key, number(x), allowed)
     }
+
+    /// The scenario error, naming `source_name` (a path or a built-in name).
+    pub fn in_source(self, source_name: &str) -> ScenarioError {
+        ScenarioError::Invalid {
+            source_name: source_name.to_string(),
+            key: self.key,
+            value: self.value,
+            allowed: self.allowed,
+        }
+    }
+}
+
+impl From<TrajectoryError> for Invalid {
+    /// Keeps the key the trajectory or heading check named: the value's key, or for two keys
+    /// that exclude each other the first, with the second in the value.
+    fn from(e: TrajectoryError) -> Self {
+        match e {
+            TrajectoryError::InvalidValue { key, value, allowed } => Self::number(key, value, allowed),
+            TrajectoryError::Conflict { first, second, hint } => {
+                Self::new(first, format!("(given with `{second}`)"), hint)
+            }
+        }
+    }
 }
 
 /// `x` as written in messages: plain decimals (`-0.5`, `20000`), but exponent form where
@@ -81,6 +106,18 @@ pub(crate) fn rounded(x: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn trajectory_errors_keep_their_key() {
+        let value = TrajectoryError::InvalidValue { key: "trajectory.radius", value: -1.0, allowed: "> 0".into() };
+        assert_eq!(Invalid::from(value), Invalid::new("trajectory.radius", "-1", "> 0"));
+        let conflict =
+            TrajectoryError::Conflict { first: "trajectory.speed", second: "trajectory.ramp", hint: "one of them" };
+        assert_eq!(
+            Invalid::from(conflict),
+            Invalid::new("trajectory.speed", "(given with `trajectory.ramp`)", "one of them")
+        );
+    }
 
     #[test]
     fn numbers_are_exact_and_derived_quantities_short() {

@@ -27,41 +27,47 @@ use crate::control::{ControllerParams, DragCoefficients};
 use crate::crash::CrashLimits;
 use crate::flight::Flight;
 use crate::plant::PlantParams;
-use crate::trajectory::{HeadingSpec, PathSpec, Reference, TrajectoryError};
+use crate::trajectory::{HeadingSpec, PathSpec, Reference};
 
 /// A validated scenario, ready to fly.
+///
+/// The decoded [`ScenarioFile`] is turned once into a `Scenario` by
+/// [`from_file`](Self::from_file) (or [`from_toml`](Self::from_toml)), which checks every
+/// value; the fields are private, so what was checked stays so. Read them through the
+/// accessors; [`set_controller`](Self::set_controller) and [`set_run`](Self::set_run), which
+/// check what they change, are the only ways to change a scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
     /// Short name.
-    pub name: String,
+    name: String,
     /// What it is for.
-    pub description: String,
+    description: String,
     /// Seeds noise, wind and random trajectories.
-    pub seed: u64,
+    seed: u64,
     /// The plant, with the vehicle inside.
-    pub plant: PlantParams,
+    plant: PlantParams,
     /// Controller variant as written (for reports).
-    pub variant: ControllerVariant,
+    variant: ControllerVariant,
     /// The controller's drag model and gains (drag zero for `no-drag`).
-    pub controller: ControllerParams,
+    controller: ControllerParams,
     /// Control rate, Hz.
-    pub control_hz: f64,
+    control_hz: f64,
     /// The path as written, kept so that randomised copies can be built per seed.
-    pub path: PathSpec,
+    path: PathSpec,
     /// The heading as written.
-    pub heading: HeadingSpec,
+    heading: HeadingSpec,
     /// The built reference.
-    pub reference: Reference,
+    reference: Reference,
     /// Warm-up before the metrics start, s.
-    pub warmup: f64,
+    warmup: f64,
     /// Measured flight time after the warm-up, s.
-    pub duration: f64,
+    duration: f64,
     /// Crash limits.
-    pub crash: CrashLimits,
+    crash: CrashLimits,
     /// The RL environment's settings.
-    pub env: EnvSpec,
+    env: EnvSpec,
     /// The decoded file, for echoing the configuration.
-    pub file: ScenarioFile,
+    file: ScenarioFile,
 }
 
 impl Scenario {
@@ -74,12 +80,83 @@ impl Scenario {
 
     /// Validates an already decoded file.
     pub fn from_file(file: ScenarioFile, source_name: &str) -> Result<Self, ScenarioError> {
-        resolve(file).map_err(|e| ScenarioError::Invalid {
-            source_name: source_name.to_string(),
-            key: e.key,
-            value: e.value,
-            allowed: e.allowed,
-        })
+        resolve(file).map_err(|e| e.in_source(source_name))
+    }
+
+    /// Short name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// What it is for.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+
+    /// Seeds noise, wind and random trajectories.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The plant, with the vehicle inside.
+    pub fn plant(&self) -> &PlantParams {
+        &self.plant
+    }
+
+    /// Controller variant (for reports); [`set_controller`](Self::set_controller) switches it.
+    pub fn variant(&self) -> ControllerVariant {
+        self.variant
+    }
+
+    /// The controller's drag model and gains (drag zero for `no-drag`).
+    pub fn controller(&self) -> ControllerParams {
+        self.controller
+    }
+
+    /// Control rate, Hz.
+    pub fn control_hz(&self) -> f64 {
+        self.control_hz
+    }
+
+    /// The path as written, kept so that randomised copies can be built per seed.
+    pub fn path(&self) -> &PathSpec {
+        &self.path
+    }
+
+    /// The heading as written.
+    pub fn heading(&self) -> &HeadingSpec {
+        &self.heading
+    }
+
+    /// The reference built from [`path`](Self::path) and [`heading`](Self::heading).
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// Warm-up before the metrics start, s.
+    pub fn warmup(&self) -> f64 {
+        self.warmup
+    }
+
+    /// Measured flight time after the warm-up, s.
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// Crash limits.
+    pub fn crash(&self) -> CrashLimits {
+        self.crash
+    }
+
+    /// The RL environment's settings.
+    pub fn env(&self) -> &EnvSpec {
+        &self.env
+    }
+
+    /// The decoded file, for echoing the configuration. [`set_controller`](Self::set_controller)
+    /// writes new drag coefficients into it; the variant stays as written.
+    pub fn file(&self) -> &ScenarioFile {
+        &self.file
     }
 
     /// Switches the controller variant, keeping the scenario's gains. `drag` replaces the
@@ -89,10 +166,20 @@ impl Scenario {
         if let Some(d) = drag {
             self.file.controller.drag = d;
         }
-        self.controller.drag = match variant {
-            ControllerVariant::NoDrag => DragCoefficients::NONE,
-            ControllerVariant::DragAware => self.file.controller.drag,
-        };
+        self.controller.drag = variant.drag(self.file.controller.drag);
+    }
+
+    /// Replaces the `[run]` section: the warm-up and the measured time, checked as in a file
+    /// (each key's range, loops only on a periodic trajectory, and the cap on the episode's
+    /// control steps). An error names the scenario's name as its source and leaves the
+    /// scenario unchanged.
+    pub fn set_run(&mut self, run: RunSpec) -> Result<(), ScenarioError> {
+        let (warmup, duration) =
+            run_times(&run, self.reference.period(), self.control_hz).map_err(|e| e.in_source(&self.name))?;
+        self.warmup = warmup;
+        self.duration = duration;
+        self.file.run = run;
+        Ok(())
     }
 
     /// A flight of this scenario, reset with its seed.
@@ -125,29 +212,46 @@ fn parse(text: &str, source_name: &str) -> Result<ScenarioFile, ScenarioError> {
         }
     };
     let de = toml::Deserializer::parse(text).map_err(|e| parse_error(".".into(), &e))?;
-    serde_path_to_error::deserialize(de).map_err(|e| parse_error(e.path().to_string(), e.inner()))
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        match tagged_table_error(text, &key) {
+            Some((key, inner)) => parse_error(key, &inner),
+            None => parse_error(key, e.inner()),
+        }
+    })
+}
+
+/// The error inside the tagged table `[trajectory]` or `[heading]` (`table`), with its dotted
+/// key and position. Serde reads a tagged table whole before it looks at its `kind`, so its
+/// own error names only the table, at the table's first line; this decodes the table's keys
+/// again as the spec of its kind. `None` when `table` is another key, or the kind itself is
+/// what is wrong.
+fn tagged_table_error(text: &str, table: &str) -> Option<(String, toml::de::Error)> {
+    let decode_keys = match table {
+        "trajectory" => PathSpec::decode_keys,
+        "heading" => HeadingSpec::decode_keys,
+        _ => return None,
+    };
+    let root = toml::de::DeTable::parse(text).ok()?.into_inner();
+    let value = root.get(table)?;
+    let mut keys = value.get_ref().as_table()?.clone();
+    let kind = keys.remove("kind")?.into_inner();
+    let keys = toml::Spanned::new(value.span(), toml::de::DeValue::Table(keys));
+    let e = decode_keys(kind.as_str()?, toml::de::ValueDeserializer::from(keys))?.err()?;
+    let key = if e.path().iter().next().is_some() { format!("{table}.{}", e.path()) } else { table.to_string() };
+    Some((key, e.into_inner()))
 }
 
 fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
     file.validate_text()?;
-    let plant = resolve_plant(&file)?;
+    let plant = file.plant.resolve(&file.vehicle)?;
     let c = &file.controller;
     c.validate(plant.rate_loop.rate_hz)?;
-    let drag = match c.variant {
-        ControllerVariant::NoDrag => DragCoefficients::NONE,
-        ControllerVariant::DragAware => c.drag,
-    };
-    let controller = ControllerParams { drag, gains: c.gains, rate_feedforward_midpoint: c.rate_feedforward_midpoint };
+    let controller = c.params();
 
-    let reference = file.trajectory.build(&file.heading).map_err(|e| match e {
-        TrajectoryError::InvalidValue { key, value, allowed } => Invalid::number(key, value, allowed),
-        TrajectoryError::Conflict { first, second, hint } => {
-            Invalid::new(first, format!("(given with `{second}`)"), hint)
-        }
-    })?;
+    let reference = file.trajectory.build(&file.heading)?;
 
-    let (warmup, duration) = file.run.resolve(reference.period())?;
-    check_episode_steps(&file.run, warmup, duration, c.rate_hz)?;
+    let (warmup, duration) = run_times(&file.run, reference.period(), c.rate_hz)?;
     file.env.validate()?;
     check_commands_in_flight(b::LATENCY.key, plant.latency, c.rate_hz)?;
     if let Some([_, hi]) = file.env.randomize.latency {
@@ -171,6 +275,14 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         env: file.env.clone(),
         file,
     })
+}
+
+/// The warm-up and the measured time of `run`, s, on a trajectory of `period` flown at
+/// `control_hz`.
+fn run_times(run: &RunSpec, period: Option<f64>, control_hz: f64) -> Result<(f64, f64), Invalid> {
+    let (warmup, duration) = run.resolve(period)?;
+    check_episode_steps(run, warmup, duration, control_hz)?;
+    Ok((warmup, duration))
 }
 
 /// Control steps of warm-up plus duration, as `Scenario::total_steps` counts them; a float
@@ -214,51 +326,4 @@ fn check_commands_in_flight(key: &str, latency: f64, control_hz: f64) -> Result<
             number(control_hz)
         ),
     ))
-}
-
-fn resolve_plant(file: &ScenarioFile) -> Result<PlantParams, Invalid> {
-    let s = &file.plant;
-    let mut p = match s.preset {
-        PlantPreset::Ideal => PlantParams::ideal(),
-        PlantPreset::Realistic => PlantParams::realistic(),
-    };
-    p.vehicle = file.vehicle.clone();
-    if let Some(x) = s.drag {
-        p.drag = x;
-    }
-    if let Some(x) = s.kh {
-        p.kh = x;
-    }
-    if let Some(x) = s.drag_model {
-        p.drag_model = x;
-    }
-    if let Some(x) = s.torque_drag_a {
-        p.torque_drag_a = x;
-    }
-    if let Some(x) = s.torque_drag_b {
-        p.torque_drag_b = x;
-    }
-    if let Some(x) = s.actuation {
-        p.actuation = x;
-    }
-    if let Some(x) = s.motor_lag {
-        p.motor_lag = x;
-    }
-    if let Some(x) = s.gyroscopic {
-        p.gyroscopic = x;
-    }
-    if let Some(x) = s.rate_loop {
-        p.rate_loop = x;
-    }
-    if let Some(x) = s.latency {
-        p.latency = x;
-    }
-    if let Some(x) = s.noise {
-        p.noise = x;
-    }
-    if let Some(x) = s.wind {
-        p.wind = x;
-    }
-    p.validate()?;
-    Ok(p)
 }
