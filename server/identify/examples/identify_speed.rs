@@ -6,7 +6,7 @@
 use std::time::{Duration, Instant};
 
 use quadzen_identify::{IdentifyConfig, IdentifyError, evaluate, identify};
-use quadzen_sim::{DragCoefficients, Scenario};
+use quadzen_sim::{control::DragCoefficients, scenario::Scenario};
 
 const REPEATS: usize = 7;
 

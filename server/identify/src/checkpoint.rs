@@ -12,7 +12,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use argmin::solver::neldermead::NelderMead;
-use quadzen_sim::DragCoefficients;
+use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::ControllerVariant;
 use serde::{Deserialize, Serialize};
 

@@ -4,7 +4,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use quadzen_sim::DragCoefficients;
+use quadzen_sim::control::DragCoefficients;
 use serde::{Deserialize, Serialize};
 
 use crate::error::IdentifyError;

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use quadzen_sim::scenario::RunSpec;
-use quadzen_sim::{DragCoefficients, Scenario, ScenarioError};
+use quadzen_sim::{control::DragCoefficients, scenario::Scenario, scenario::ScenarioError};
 
 use crate::coefficient::Coefficient;
 use crate::error::IdentifyError;

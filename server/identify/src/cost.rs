@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use argmin::core::CostFunction;
 use quadzen_sim::scenario::ControllerVariant;
-use quadzen_sim::{DragCoefficients, FlightReport, Scenario};
+use quadzen_sim::{FlightReport, control::DragCoefficients, scenario::Scenario};
 use rayon::prelude::*;
 
 use crate::coefficient::Coefficient;

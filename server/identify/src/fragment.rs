@@ -1,6 +1,6 @@
 //! The identified coefficients as a scenario's `[controller]` table.
 
-use quadzen_sim::DragCoefficients;
+use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::ControllerSpec;
 use serde::Deserialize;
 

@@ -15,7 +15,7 @@
 //!
 //! ```
 //! use quadzen_identify::{IdentifyConfig, identify};
-//! use quadzen_sim::Scenario;
+//! use quadzen_sim::scenario::Scenario;
 //!
 //! let scenario = Scenario::from_toml(
 //!     r#"

@@ -2,7 +2,7 @@
 
 use std::fmt;
 
-use quadzen_sim::DragCoefficients;
+use quadzen_sim::control::DragCoefficients;
 use serde::{Deserialize, Serialize};
 
 /// The search after one Nelder–Mead iteration (iteration 0: the first simplex evaluated).

@@ -8,7 +8,7 @@
 
 use argmin::core::{IterState, Problem, Solver, State};
 use argmin::solver::neldermead::NelderMead;
-use quadzen_sim::DragCoefficients;
+use quadzen_sim::control::DragCoefficients;
 
 use crate::checkpoint::{self, ProblemKey, Progress};
 use crate::config::IdentifyConfig;
@@ -182,7 +182,7 @@ fn record(
 
 #[cfg(test)]
 mod tests {
-    use quadzen_sim::Scenario;
+    use quadzen_sim::scenario::Scenario;
 
     use super::*;
 

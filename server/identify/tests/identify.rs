@@ -8,7 +8,7 @@ use quadzen_identify::{
     read_controller_toml,
 };
 use quadzen_sim::scenario::ControllerVariant;
-use quadzen_sim::{DragCoefficients, Scenario};
+use quadzen_sim::{control::DragCoefficients, scenario::Scenario};
 
 fn scenarios_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
-use quadzen_sim::DragCoefficients;
+use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::ControllerVariant;
 
 /// `quadzen --version`: the package version and the build id (see `build.rs`), which clients

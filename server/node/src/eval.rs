@@ -2,11 +2,11 @@
 
 use anyhow::Result;
 use quadzen_sim::scenario::ControllerVariant;
-use quadzen_sim::{DragCoefficients, FlightReport, Scenario};
+use quadzen_sim::{FlightReport, SpeedBins, control::DragCoefficients, scenario::Scenario};
 
 use crate::cli::EvalArgs;
-use crate::fly::{SpeedBins, is_ramp};
 use crate::scenarios;
+use crate::speed_table;
 use crate::viz;
 
 /// The three conditions of Table I.
@@ -75,7 +75,7 @@ pub fn exec(args: &EvalArgs) -> Result<()> {
                     };
                     let report = quadzen_sim::fly(&s, |rec, measured| {
                         if measured {
-                            bins.push(rec);
+                            bins.push(rec.v_ref.norm(), rec.e_p);
                         }
                         if let Some(l) = logger.as_mut() {
                             l.record(rec, 0.0);
@@ -131,12 +131,12 @@ pub fn exec(args: &EvalArgs) -> Result<()> {
         );
     }
     for s in &scenarios {
-        if is_ramp(s.path()) {
+        if s.path().ramps() {
             println!("\n{}: RMS |E_p| by reference speed (P Fig. 6-7)", s.name());
             let cols: Vec<(&str, &SpeedBins)> =
                 rows.iter().filter(|r| r.trajectory == s.name()).map(|r| (r.condition, &r.bins)).collect();
-            if let Some((_, first)) = cols.first() {
-                first.print(&cols);
+            if !cols.is_empty() {
+                speed_table::print(&cols);
             }
         }
     }

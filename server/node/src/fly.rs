@@ -5,12 +5,12 @@ use std::io::{BufWriter, Write};
 
 use anyhow::{Context, Result};
 use quadzen_sim::scenario::ControllerVariant;
-use quadzen_sim::trajectory::PathSpec;
-use quadzen_sim::{FlightReport, Scenario, StepRecord};
+use quadzen_sim::{FlightReport, SpeedBins, scenario::Scenario};
 
 use crate::cli::FlyArgs;
 use crate::csv_log;
 use crate::scenarios;
+use crate::speed_table;
 use crate::viz;
 
 pub fn exec(args: &FlyArgs) -> Result<()> {
@@ -56,7 +56,7 @@ pub fn exec(args: &FlyArgs) -> Result<()> {
             io_error = Some(e);
         }
         if measured {
-            bins.push(rec);
+            bins.push(rec.v_ref.norm(), rec.e_p);
         }
     });
     if let Some(l) = logger.take() {
@@ -81,9 +81,9 @@ pub fn exec(args: &FlyArgs) -> Result<()> {
         println!("{value}");
     } else {
         print_report(&scenario, &report);
-        if is_ramp(scenario.path()) {
+        if scenario.path().ramps() {
             println!("\nE_a by reference speed (P Fig. 6-7):");
-            bins.print(&[("cm", &bins)]);
+            speed_table::print(&[("cm", &bins)]);
         }
     }
     Ok(())
@@ -120,64 +120,5 @@ fn print_report(s: &Scenario, r: &FlightReport) {
     match r.crash {
         None => println!("crash      none"),
         Some(c) => println!("crash      {c} after {} control steps", r.steps),
-    }
-}
-
-/// Whether the path ramps its speed (P Fig. 6-7).
-pub fn is_ramp(path: &PathSpec) -> bool {
-    match path {
-        PathSpec::Circle(c) => c.ramp.is_some(),
-        PathSpec::Lemniscate(l) => l.ramp.is_some(),
-        _ => false,
-    }
-}
-
-/// RMS |E_p| per 0.5 m/s bin of reference speed.
-#[derive(Debug, Default, Clone)]
-pub struct SpeedBins {
-    sum_sq: Vec<f64>,
-    n: Vec<u64>,
-}
-
-pub const BIN_WIDTH: f64 = 0.5;
-
-impl SpeedBins {
-    pub fn push(&mut self, r: &StepRecord) {
-        let i = (r.v_ref.norm() / BIN_WIDTH).floor() as usize;
-        if self.n.len() <= i {
-            self.n.resize(i + 1, 0);
-            self.sum_sq.resize(i + 1, 0.0);
-        }
-        self.n[i] += 1;
-        self.sum_sq[i] += r.e_p * r.e_p;
-    }
-
-    pub fn len(&self) -> usize {
-        self.n.len()
-    }
-
-    /// RMS |E_p| in bin `i`, m, or None when empty.
-    pub fn rms(&self, i: usize) -> Option<f64> {
-        (self.n.get(i).copied().unwrap_or(0) > 0).then(|| (self.sum_sq[i] / self.n[i] as f64).sqrt())
-    }
-
-    /// Prints columns side by side, one per labelled set of bins.
-    pub fn print(&self, columns: &[(&str, &SpeedBins)]) {
-        let rows = columns.iter().map(|(_, b)| b.len()).max().unwrap_or(0);
-        print!("  speed m/s ");
-        for (label, _) in columns {
-            print!(" {label:>14}");
-        }
-        println!();
-        for i in 0..rows {
-            print!("  {:4.1}-{:4.1} ", i as f64 * BIN_WIDTH, (i + 1) as f64 * BIN_WIDTH);
-            for (_, b) in columns {
-                match b.rms(i) {
-                    Some(x) => print!(" {:11.2} cm", 100.0 * x),
-                    None => print!(" {:>14}", "-"),
-                }
-            }
-            println!();
-        }
     }
 }

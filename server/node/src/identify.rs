@@ -11,7 +11,7 @@ use quadzen_identify::{
     Coefficient, IdentifyConfig, IdentifyOutcome, IterationRecord, controller_toml, drag_list, identify,
     read_controller_toml,
 };
-use quadzen_sim::DragCoefficients;
+use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::ControllerVariant;
 
 use crate::scenarios;

@@ -10,6 +10,7 @@ mod fly;
 mod identify;
 mod scenarios;
 mod serve;
+mod speed_table;
 mod viz;
 
 use std::process::ExitCode;

@@ -3,7 +3,7 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use quadzen_sim::Scenario;
+use quadzen_sim::scenario::Scenario;
 
 include!(concat!(env!("OUT_DIR"), "/builtin_scenarios.rs"));
 

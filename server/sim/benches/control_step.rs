@@ -7,8 +7,8 @@ use std::hint::black_box;
 use std::sync::Arc;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use quadzen_sim::Scenario;
 use quadzen_sim::env::TrackEnv;
+use quadzen_sim::scenario::Scenario;
 
 const CIRCLE: &str = include_str!("../../../scenarios/circle.toml");
 

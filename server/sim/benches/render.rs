@@ -7,9 +7,9 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use quadzen_sim::Scenario;
 use quadzen_sim::frames::Vec3;
 use quadzen_sim::render::{Camera, Scene, TRAIL_CAPACITY, Trail, blank, render};
+use quadzen_sim::scenario::Scenario;
 
 const CIRCLE: &str = include_str!("../../../scenarios/circle.toml");
 const SIDE: u32 = 480;

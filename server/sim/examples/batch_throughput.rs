@@ -23,7 +23,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seconds: f64 = args.next().map_or(Ok(2.0), |s| s.parse())?;
     let max_steps: u64 = args.next().map_or(Ok(100_000), |s| s.parse())?;
     let text = std::fs::read_to_string(&path)?;
-    let scenario = Arc::new(quadzen_sim::Scenario::from_toml(&text, &path)?);
+    let scenario = Arc::new(quadzen_sim::scenario::Scenario::from_toml(&text, &path)?);
     let budget = Duration::from_secs_f64(seconds);
     for n in ns {
         let mut batch = TrackEnvBatch::new(scenario.clone(), n, 0, AutoresetMode::NextStep);

@@ -10,7 +10,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let path = args.next().ok_or("usage: fly_steps SCENARIO.toml [STEPS]")?;
     let steps: usize = args.next().map_or(Ok(5000), |s| s.parse())?;
     let text = std::fs::read_to_string(&path)?;
-    let scenario = quadzen_sim::Scenario::from_toml(&text, &path)?;
+    let scenario = quadzen_sim::scenario::Scenario::from_toml(&text, &path)?;
     let mut flight = scenario.flight();
     let mut e = 0.0;
     for _ in 0..steps {

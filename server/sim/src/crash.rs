@@ -40,6 +40,22 @@ pub enum Crash {
     Diverged,
 }
 
+impl Crash {
+    /// Every cause.
+    pub const ALL: [Crash; 4] = [Crash::Ground, Crash::OutOfBounds, Crash::PositionError, Crash::Diverged];
+
+    /// The code of the cause in a batch's `crash` column (0 is no crash); the wire's
+    /// `Crash` enum (quadzen-protocol) gives the same numbers, and the server checks that.
+    pub fn code(self) -> u8 {
+        match self {
+            Crash::Ground => 1,
+            Crash::OutOfBounds => 2,
+            Crash::PositionError => 3,
+            Crash::Diverged => 4,
+        }
+    }
+}
+
 impl std::fmt::Display for Crash {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use quadzen_sim::scenario::ControllerVariant;
-use quadzen_sim::{DragCoefficients, Scenario, fly};
+use quadzen_sim::{control::DragCoefficients, fly, scenario::Scenario};
 
 fn scenarios_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")

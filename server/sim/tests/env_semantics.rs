@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use quadzen_sim::env::{AutoresetMode, BatchOutput, EnvError, TrackEnvBatch, observation_space};
-use quadzen_sim::{Scenario, fly};
+use quadzen_sim::{fly, scenario::Scenario};
 
 fn scenario(extra: &str, duration: f64) -> Arc<Scenario> {
     let text = format!(

@@ -2,7 +2,8 @@
 //! names `ObsLayout` gives the `[env]` section written in the TOML block above the table,
 //! with the right indices and D, so that the document cannot drift from the observation.
 
-use quadzen_sim::env::{ActionMode, AttitudeRepr, EnvSpec, ObsLayout};
+use quadzen_sim::env::ObsLayout;
+use quadzen_sim::scenario::{ActionMode, AttitudeRepr, EnvSpec};
 
 const DOC: &str = include_str!("../../../docs/observation.md");
 

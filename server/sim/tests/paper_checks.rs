@@ -13,12 +13,12 @@
 //! 1e-7..2e-6, round-off 1e-16 |f| / h gives 1e-12, so 2e-5 (relative to max(1, |f'|)) passes
 //! a correct derivative with margin and fails any wrong term, whose size is of order |f'|.
 
+use quadzen_sim::CrashLimits;
+use quadzen_sim::Flight;
 use quadzen_sim::control::{
     ControlOutput, Controller, ControllerParams, DragCoefficients, Estimate, Gains, RateCommand, ReferenceInputs,
     reference_inputs,
 };
-use quadzen_sim::crash::CrashLimits;
-use quadzen_sim::flight::Flight;
 use quadzen_sim::frames::{GRAVITY, Mat3, Quat, Vec3, skew};
 use quadzen_sim::plant::{Plant, PlantParams, State};
 use quadzen_sim::trajectory::{FlatOutput, HeadingSpec, PathSpec, Reference};

@@ -5,12 +5,12 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use proptest::prelude::*;
-use quadzen_sim::env::{EnvSpec, Randomize};
 use quadzen_sim::plant::{Actuation, DragModel, NoiseParams, RateLoopParams, WindParams};
 use quadzen_sim::scenario::bounds::{self, BOUNDS, Bound, LENGTHS, LIMITS};
 use quadzen_sim::scenario::{ControllerSpec, PlantPreset, PlantSpec, RunSpec, ScenarioFile};
+use quadzen_sim::scenario::{EnvSpec, Randomize};
 use quadzen_sim::trajectory::{CircleSpec, HeadingSpec, HoverSpec, LemniscateSpec, PathSpec, RampSpec, RandomSpec};
-use quadzen_sim::{CrashLimits, Scenario, VehicleParams};
+use quadzen_sim::{CrashLimits, VehicleParams, scenario::Scenario};
 
 // ---------------------------------------------------------------------------------------------
 // Scenario text helpers

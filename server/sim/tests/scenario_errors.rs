@@ -1,6 +1,6 @@
 //! Bad scenario text gives errors that name the source, the key and what is allowed.
 
-use quadzen_sim::{Scenario, ScenarioError};
+use quadzen_sim::{scenario::Scenario, scenario::ScenarioError};
 
 const GOOD: &str = r#"
 name = "t"

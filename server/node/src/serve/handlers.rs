@@ -9,11 +9,11 @@ use quadzen_protocol::{
     MakeRequest, Operation, PROTOCOL_VERSION, RenderReply, RenderRequest, ResetRequest, SpaceSpec, StepRequest,
     decode_request, encode, truncate,
 };
-use quadzen_sim::Scenario;
 use quadzen_sim::env::{
-    ActionMode, AutoresetMode, BatchOutput, BoxSpace, EnvError, PRIVILEGED_NAMES, TrackEnvBatch, action_space,
-    observation_space,
+    AutoresetMode, BatchOutput, BoxSpace, EnvError, PRIVILEGED_NAMES, TrackEnvBatch, action_space, observation_space,
 };
+use quadzen_sim::scenario::ActionMode;
+use quadzen_sim::scenario::Scenario;
 
 use super::overrides;
 use super::registry::{Handle, HandleId, Registry, lock};
@@ -370,6 +370,27 @@ mod tests {
     use quadzen_protocol::{HelloReply, decode};
 
     use super::*;
+
+    #[test]
+    fn the_cores_crash_codes_are_the_wires() {
+        // The core writes the codes into the batch's column; the wire's enum names them.
+        let snake = |c: quadzen_sim::Crash| {
+            let debug = format!("{c:?}");
+            debug.chars().enumerate().fold(String::new(), |mut s, (i, ch)| {
+                if ch.is_uppercase() && i > 0 {
+                    s.push('_');
+                }
+                s.push(ch.to_ascii_lowercase());
+                s
+            })
+        };
+        for c in quadzen_sim::Crash::ALL {
+            let wire = quadzen_protocol::Crash::from_code(c.code()).map(|w| w.name());
+            assert_eq!(wire, Some(snake(c).as_str()), "{c:?}");
+        }
+        assert_eq!(quadzen_protocol::Crash::None.code(), 0);
+        assert_eq!(quadzen_protocol::Crash::ALL.len(), quadzen_sim::Crash::ALL.len() + 1);
+    }
 
     fn make_request(num_envs: u32, viewer: &str) -> Vec<u8> {
         encode(&MakeRequest {

@@ -1,8 +1,8 @@
 //! Viewing a handle's envs in rerun from the server: the client asks at `make`, the server logs.
 
 use anyhow::Result;
-use quadzen_sim::Scenario;
 use quadzen_sim::env::{BatchOutput, TrackEnvBatch};
+use quadzen_sim::scenario::Scenario;
 
 use crate::viz::{self, FlightLogger, Sink};
 

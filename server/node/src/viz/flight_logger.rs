@@ -3,7 +3,7 @@
 //! `FLUSH_AFTER` of wall time has passed so that a live viewer stays current.
 
 use anyhow::{Result, anyhow};
-use quadzen_sim::{Reference, StepRecord, VehicleParams};
+use quadzen_sim::{StepRecord, VehicleParams, trajectory::Reference};
 use rerun::{RecordingStream, TimeColumn};
 
 use super::{entities, vehicle_model};

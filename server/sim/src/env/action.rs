@@ -58,8 +58,8 @@ pub(crate) fn rate_command(
 mod tests {
     use std::sync::Arc;
 
-    use crate::Scenario;
     use crate::env::TrackEnv;
+    use crate::scenario::Scenario;
 
     fn scenario(action_mode: &str) -> Arc<Scenario> {
         let text = format!(

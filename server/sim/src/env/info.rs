@@ -68,13 +68,7 @@ impl StepInfo {
 
 /// `StepInfo::crash` of a flight's crash.
 fn crash_code(crash: Option<Crash>) -> u8 {
-    match crash {
-        None => 0,
-        Some(Crash::Ground) => 1,
-        Some(Crash::OutOfBounds) => 2,
-        Some(Crash::PositionError) => 3,
-        Some(Crash::Diverged) => 4,
-    }
+    crash.map_or(0, Crash::code)
 }
 
 /// `StepInfo::command` of the rate command a step sent.

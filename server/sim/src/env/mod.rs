@@ -17,7 +17,3 @@ pub use info::{PRIVILEGED_NAMES, StepInfo};
 pub use observation::{ObsLayout, ObsPart, observation_space};
 pub use spaces::BoxSpace;
 pub use track_env::{StepResult, TrackEnv};
-
-/// The `[env]` section's types, defined with the rest of the scenario (`scenario::env_spec`)
-/// and re-exported here so that `env::EnvSpec` and the like keep working.
-pub use crate::scenario::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};

@@ -74,6 +74,17 @@ pub enum PathSpec {
     Random(RandomSpec),
 }
 
+impl PathSpec {
+    /// Whether the path ramps its speed (P Fig. 6-7), rather than flying one speed.
+    pub fn ramps(&self) -> bool {
+        match self {
+            PathSpec::Circle(c) => c.ramp.is_some(),
+            PathSpec::Lemniscate(l) => l.ramp.is_some(),
+            PathSpec::Hover(_) | PathSpec::Random(_) => false,
+        }
+    }
+}
+
 impl Default for PathSpec {
     /// Hover at the default position.
     fn default() -> Self {
