@@ -77,16 +77,16 @@ SLOTS: tuple[tuple[str, dict[str, Any], int, int], ...] = (
 KEY_PATHS: tuple[tuple[str, ...], ...] = (
     ("name",),
     ("seed",),
-    ("run", "duration"),
-    ("run", "loops"),
-    ("run", "warmup"),
-    ("run", "warmup_loops"),
+    ("episode", "duration"),
+    ("episode", "loops"),
+    ("episode", "warmup"),
+    ("episode", "warmup_loops"),
     ("vehicle", "mass"),
     ("vehicle", "motor_time_constant"),
     ("vehicle", "rotor_inertia"),
     ("plant", "preset"),
     ("plant", "latency"),
-    ("plant", "kh"),
+    ("plant", "drag", "kh"),
     ("plant", "drag"),
     ("plant", "drag_model"),
     ("plant", "actuation"),
@@ -421,7 +421,7 @@ class Generator:
         # For arrays too long to draw one value at a time; seeded from the same stream.
         self.np = np.random.default_rng(rng.getrandbits(64))
         self.texts = [p.read_text() for p in sorted((REPO / "scenarios").glob("*.toml"))] or [
-            'name = "x"\n[run]\nduration = 1.0\n[trajectory]\nkind = "hover"\n'
+            'name = "x"\n[episode]\nduration = 1.0\n[trajectory]\nkind = "hover"\n'
         ]
         self.kinds: tuple[tuple[str, float, Callable[[], Message]], ...] = (
             ("random", 14, self.random_bytes),

@@ -20,7 +20,7 @@ from quadzen.env import TrackEnv
 from quadzen.vector import TrackVectorEnv
 
 # A short episode: 0.2 s at 55 Hz after the scenario's warm-up.
-SHORT = {"run": {"duration": 0.2}}
+SHORT = {"episode": {"duration": 0.2}}
 
 
 def test_the_vector_env_sets_the_autoreset_mode_attribute(conn: quadzen.Connection) -> None:

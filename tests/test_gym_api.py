@@ -15,7 +15,7 @@ from quadzen.vector import TrackVectorEnv
 # A short episode so autoreset comes quickly: 0.2 s at 55 Hz is 11 steps.
 SHORT_TOML = """
 name = "short"
-[run]
+[episode]
 duration = 0.2
 [trajectory]
 kind = "circle"

@@ -32,9 +32,9 @@ from conftest import BINARY, Server, free_port
 
 PY = sys.executable
 #: A short hover episode: no warm-up, half a second at 55 Hz.
-SHORT = {"run": {"duration": 0.5, "warmup": 0.0}}
+SHORT = {"episode": {"duration": 0.5, "warmup": 0.0}}
 #: A short deterministic circle (no noise, no wind, no randomisation): ~0.3 s episodes.
-SHORT_CIRCLE = {"run": {"loops": 0.1, "warmup_loops": 0}}
+SHORT_CIRCLE = {"episode": {"loops": 0.1, "warmup_loops": 0}}
 
 
 # -- helpers --------------------------------------------------------------------------------

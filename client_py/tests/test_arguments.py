@@ -120,17 +120,21 @@ def test_numpy_scalars_and_arrays_in_overrides_become_python_values() -> None:
     over = {
         "plant": {"latency": np.float32(0.25), "kh": np.float64(0.009), "rotors": np.int64(4)},
         "env": {"randomize": {"drag_scale": np.array([0.8, 1.2]), "on": np.bool_(True)}},
-        "run": {"loops": np.array(3, dtype=np.uint8), "name": np.str_("x"), "flags": np.array([True, False])},
+        "episode": {
+            "loops": np.array(3, dtype=np.uint8),
+            "name": np.str_("x"),
+            "flags": np.array([True, False]),
+        },
     }
     out = json.loads(merged_overrides(over, None))
     assert out == {
         "plant": {"latency": 0.25, "kh": 0.009, "rotors": 4},
         "env": {"randomize": {"drag_scale": [0.8, 1.2], "on": True}},
-        "run": {"loops": 3, "name": "x", "flags": [True, False]},
+        "episode": {"loops": 3, "name": "x", "flags": [True, False]},
     }
     # Bools stay bools and ints stay ints: TOML tells them apart from 1 and 4.0.
-    assert out["env"]["randomize"]["on"] is True and out["run"]["flags"][1] is False
-    assert type(out["plant"]["rotors"]) is int and type(out["run"]["loops"]) is int
+    assert out["env"]["randomize"]["on"] is True and out["episode"]["flags"][1] is False
+    assert type(out["plant"]["rotors"]) is int and type(out["episode"]["loops"]) is int
 
 
 @pytest.mark.parametrize("bad", [["plant"], "plant", 3, b"{}"])
@@ -172,8 +176,8 @@ def test_values_toml_cannot_hold_are_refused_with_their_key_path(over: Any, path
 
 @pytest.mark.parametrize("big", [2**63, -(2**63) - 1, np.uint64(2**64 - 1)])
 def test_integers_outside_tomls_64_bits_are_refused(big: object) -> None:
-    with pytest.raises(InvalidArgument, match=r"overrides\['run'\]\['loops'\] = .* 64-bit integer range"):
-        merged_overrides({"run": {"loops": big}}, None)
+    with pytest.raises(InvalidArgument, match=r"overrides\['episode'\]\['loops'\] = .* 64-bit integer range"):
+        merged_overrides({"episode": {"loops": big}}, None)
 
 
 def test_action_mode_needs_env_to_be_a_mapping_and_itself_a_str() -> None:

@@ -43,7 +43,7 @@ pub(crate) struct ProblemKey {
 impl ProblemKey {
     pub(crate) fn new(config: &IdentifyConfig) -> Result<Self, IdentifyError> {
         let mut file = config.scenario.file().clone();
-        file.run = Default::default();
+        file.episode = Default::default();
         file.controller.variant = ControllerVariant::DragAware;
         file.controller.drag = DragCoefficients::NONE;
         let scenario = serde_json::to_value(&file)

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use quadzen_sim::scenario::RunSpec;
+use quadzen_sim::scenario::EpisodeSpec;
 use quadzen_sim::{control::DragCoefficients, scenario::Scenario, scenario::ScenarioError};
 
 use crate::coefficient::Coefficient;
@@ -13,7 +13,7 @@ use crate::error::IdentifyError;
 #[derive(Debug, Clone)]
 pub struct IdentifyConfig {
     /// The scenario flown for every cost evaluation: its plant, controller gains and rate,
-    /// trajectory, heading and seed. Its `[run]` length and its controller's drag coefficients
+    /// trajectory, heading and seed. Its `[episode]` length and its controller's drag coefficients
     /// are replaced (by `loops`, `warmup_loops` and the search's coefficients).
     pub scenario: Scenario,
     /// The coefficients the search varies, in this order. The paper: d_x and d_y.
@@ -147,17 +147,18 @@ impl IdentifyConfig {
     }
 
     /// The scenario as every cost evaluation flies it: `warmup_loops` unmeasured loops, then
-    /// `loops` measured ones, within the ranges of a scenario's `run.warmup_loops` and
-    /// `run.loops`.
+    /// `loops` measured ones, within the ranges of a scenario's `episode.warmup_loops` and
+    /// `episode.loops`.
     pub fn flight_scenario(&self) -> Result<Scenario, IdentifyError> {
         if self.scenario.reference().period().is_none() {
             return Err(IdentifyError::NotPeriodic { scenario: self.scenario.name().to_string() });
         }
         let mut s = self.scenario.clone();
-        let run = RunSpec { loops: Some(self.loops), warmup_loops: Some(self.warmup_loops), ..RunSpec::default() };
-        s.set_run(run).map_err(|e| match e {
+        let run =
+            EpisodeSpec { loops: Some(self.loops), warmup_loops: Some(self.warmup_loops), ..EpisodeSpec::default() };
+        s.set_episode(run).map_err(|e| match e {
             ScenarioError::Invalid { key, value, allowed, .. } => {
-                let what = if key == "run.warmup_loops" { "warmup_loops" } else { "loops" };
+                let what = if key == "episode.warmup_loops" { "warmup_loops" } else { "loops" };
                 IdentifyError::BadSetting { what, value, allowed }
             }
             other => IdentifyError::Internal(other.to_string()),

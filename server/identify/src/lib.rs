@@ -20,7 +20,7 @@
 //! let scenario = Scenario::from_toml(
 //!     r#"
 //!     name = "circle"
-//!     [run]
+//!     [episode]
 //!     loops = 1
 //!     [trajectory]
 //!     kind = "circle"

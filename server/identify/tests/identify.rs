@@ -26,13 +26,12 @@ fn constant_drag_circle(dx: f64, dy: f64) -> Scenario {
     let text = format!(
         r#"
         name = "circle_constant_drag"
-        [run]
+        [episode]
         loops = 1
         [plant]
         preset = "realistic"
         drag_model = "constant"
-        drag = [{dx:?}, {dy:?}, 0.0]
-        kh = 0.009
+        drag = {{ dx = {dx:?}, dy = {dy:?}, dz = 0.0, kh = 0.009 }}
         latency = 0.0
         [trajectory]
         kind = "circle"
@@ -221,8 +220,8 @@ fn bad_settings_are_refused_with_clear_errors() {
     config.loops = 0.0;
     assert!(matches!(expect_err(&config), IdentifyError::BadSetting { what: "loops", .. }));
 
-    // The flights are scenarios: their loops lie within a scenario's `run.loops` and
-    // `run.warmup_loops`.
+    // The flights are scenarios: their loops lie within a scenario's `episode.loops` and
+    // `episode.warmup_loops`.
     let mut config = IdentifyConfig::new(circle.clone());
     config.loops = 5000.0;
     let e = expect_err(&config);
@@ -285,7 +284,8 @@ fn unreadable_corrupt_and_foreign_checkpoints_are_refused_with_clear_errors() {
     let e = expect_err(&config);
     assert!(matches!(e, IdentifyError::CheckpointMismatch { .. }), "{e}");
     let mut file = circle.file().clone();
-    file.plant.kh = Some(0.0);
+    let drag = file.plant.drag.expect("the circle sets its plant's drag");
+    file.plant.drag = Some(DragCoefficients { kh: 0.0, ..drag });
     let changed = Scenario::from_file(file, "circle with k_h = 0").unwrap_or_else(|e| panic!("{e}"));
     let e = expect_err(&with_checkpoint(changed, &path));
     assert!(e.to_string().contains("scenario `circle` differs"), "{e}");

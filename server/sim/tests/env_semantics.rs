@@ -8,7 +8,7 @@ use quadzen_sim::{fly, scenario::Scenario};
 
 fn scenario(extra: &str, duration: f64) -> Arc<Scenario> {
     let text = format!(
-        "name = \"t\"\n[run]\nduration = {duration}\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n{extra}"
+        "name = \"t\"\n[episode]\nduration = {duration}\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n{extra}"
     );
     Arc::new(Scenario::from_toml(&text, "test").expect("valid"))
 }
@@ -204,7 +204,7 @@ fn a_crash_terminates_with_the_crash_penalty() {
 fn ref_speed_is_the_reference_speed_on_a_circle_and_zero_on_hover() {
     let speed = 4.0;
     let text = format!(
-        "name = \"t\"\n[run]\nwarmup = 0.5\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = {speed}\n"
+        "name = \"t\"\n[episode]\nwarmup = 0.5\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = {speed}\n"
     );
     let circle = Arc::new(Scenario::from_toml(&text, "test").expect("valid"));
     let mut batch = TrackEnvBatch::new(circle.clone(), 2, 0, AutoresetMode::Disabled);
@@ -237,7 +237,7 @@ fn ref_speed_describes_the_time_after_the_step_in_every_autoreset_mode() {
     // differ per episode; the column must be each env's |v_ref| at its time after the call, as
     // `e_p` is (in same-step autoreset: the new episode's first).
     let ramp = "[trajectory]\nkind = \"circle\"\nradius = 1.8\nramp = { max_speed = 5.0, duration = 1.0 }\n";
-    let text = format!("name = \"t\"\n[run]\nduration = 0.3\n{ramp}[env.randomize]\nspeed_scale = [0.5, 1.0]\n");
+    let text = format!("name = \"t\"\n[episode]\nduration = 0.3\n{ramp}[env.randomize]\nspeed_scale = [0.5, 1.0]\n");
     let s = Arc::new(Scenario::from_toml(&text, "test").expect("valid"));
     let speeds = |batch: &TrackEnvBatch| -> Vec<f32> {
         batch.envs().iter().map(|e| e.flight().reference_now().v.norm() as f32).collect()

@@ -5,9 +5,10 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use proptest::prelude::*;
+use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::plant::{Actuation, DragModel, NoiseParams, RateLoopParams, WindParams};
 use quadzen_sim::scenario::bounds::{self, BOUNDS, Bound, LENGTHS, LIMITS};
-use quadzen_sim::scenario::{ControllerSpec, PlantPreset, PlantSpec, RunSpec, ScenarioFile};
+use quadzen_sim::scenario::{ControllerSpec, EpisodeSpec, PlantPreset, PlantSpec, ScenarioFile};
 use quadzen_sim::scenario::{EnvSpec, Randomize};
 use quadzen_sim::trajectory::{CircleSpec, HeadingSpec, HoverSpec, LemniscateSpec, PathSpec, RampSpec, RandomSpec};
 use quadzen_sim::{CrashLimits, VehicleParams, scenario::Scenario};
@@ -17,7 +18,7 @@ use quadzen_sim::{CrashLimits, VehicleParams, scenario::Scenario};
 
 const CIRCLE: &str = r#"
 name = "t"
-[run]
+[episode]
 duration = 1.0
 [controller]
 drag = { dx = 0.544, dy = 0.386, dz = 0.0, kh = 0.009 }
@@ -52,7 +53,7 @@ fn base_for(key: &str) -> String {
     let circle = |extra: &str| format!("{CIRCLE}{extra}");
     let trajectory = |body: &str| CIRCLE.replace("kind = \"circle\"\nradius = 1.8\nspeed = 4.0\n", body);
     match key {
-        "run.loops" | "run.warmup_loops" => CIRCLE.replace("duration = 1.0", "loops = 2\nwarmup_loops = 1"),
+        "episode.loops" | "episode.warmup_loops" => CIRCLE.replace("duration = 1.0", "loops = 2\nwarmup_loops = 1"),
         "trajectory.position" => trajectory("kind = \"hover\"\n"),
         "trajectory.ramp.max_speed" | "trajectory.ramp.duration" => {
             trajectory("kind = \"circle\"\nramp = { max_speed = 5.0, duration = 30.0 }\n")
@@ -64,6 +65,8 @@ fn base_for(key: &str) -> String {
         | "trajectory.max_period"
         | "trajectory.v_max"
         | "trajectory.a_max" => trajectory("kind = \"random\"\n"),
+        // The four coefficients come together, as in `[controller] drag`.
+        k if k.starts_with("plant.drag.") => circle("[plant]\ndrag = { dx = 0.5, dy = 0.5, dz = 0.0, kh = 0.009 }\n"),
         "heading.psi" => circle("[heading]\nkind = \"constant\"\n"),
         "heading.psi0" | "heading.rate" => circle("[heading]\nkind = \"rate\"\nrate = 0.1\n"),
         _ => CIRCLE.to_string(),
@@ -116,8 +119,7 @@ fn bound(key: &str) -> Bound {
 fn full_files() -> Vec<ScenarioFile> {
     let plant = PlantSpec {
         preset: PlantPreset::Realistic,
-        drag: Some([0.5; 3]),
-        kh: Some(0.01),
+        drag: Some(DragCoefficients { dx: 0.5, dy: 0.5, dz: 0.5, kh: 0.01 }),
         drag_model: Some(DragModel::Constant),
         torque_drag_a: Some([0.0; 3]),
         torque_drag_b: Some([0.0; 3]),
@@ -147,7 +149,7 @@ fn full_files() -> Vec<ScenarioFile> {
         name: "full".into(),
         description: "every key".into(),
         seed: 1,
-        run: RunSpec { duration: Some(1.0), loops: Some(1.0), warmup: Some(1.0), warmup_loops: Some(1.0) },
+        episode: EpisodeSpec { duration: Some(1.0), loops: Some(1.0), warmup: Some(1.0), warmup_loops: Some(1.0) },
         vehicle: VehicleParams::default(),
         plant: plant.clone(),
         controller: ControllerSpec::default(),
@@ -338,9 +340,9 @@ fn flight_times_are_bounded_at_both_ends() {
     let long = CIRCLE.replace("duration = 1.0", "duration = 3600.0\nwarmup = 3600.0");
     let s = accepted(&long);
     assert_eq!(s.cost().control_steps_per_episode, 7200 * 55);
-    refused(&CIRCLE.replace("duration = 1.0", "duration = 3600.001"), "run.duration");
-    refused(&CIRCLE.replace("duration = 1.0", "duration = 1.0\nwarmup = 3600.001"), "run.warmup");
-    refused(&CIRCLE.replace("duration = 1.0", "duration = 1e300"), "run.duration");
+    refused(&CIRCLE.replace("duration = 1.0", "duration = 3600.001"), "episode.duration");
+    refused(&CIRCLE.replace("duration = 1.0", "duration = 1.0\nwarmup = 3600.001"), "episode.warmup");
+    refused(&CIRCLE.replace("duration = 1.0", "duration = 1e300"), "episode.duration");
 }
 
 #[test]
@@ -349,12 +351,12 @@ fn control_steps_per_episode_are_capped_at_ten_million() {
     let s = accepted(&at("duration = 500.0"));
     assert_eq!(s.cost().control_steps_per_episode, 10_000_000);
     assert_eq!(s.total_steps(), 10_000_000);
-    let msg = refused(&at("duration = 500.001"), "run.duration");
+    let msg = refused(&at("duration = 500.001"), "episode.duration");
     assert!(msg.contains("10000000 control steps per episode"), "{msg}");
-    refused(&at("duration = 400.0\nwarmup = 100.001"), "run.duration");
+    refused(&at("duration = 400.0\nwarmup = 100.001"), "episode.duration");
     // Loops name themselves.
     let loops = rates(20_000.0, 20_000.0).replace("duration = 1.0", "loops = 200.0");
-    refused(&loops, "run.loops"); // 200 loops of 2.83 s = 565 s at 20 kHz
+    refused(&loops, "episode.loops"); // 200 loops of 2.83 s = 565 s at 20 kHz
 }
 
 #[test]
@@ -364,15 +366,15 @@ fn loops_are_bounded_in_number_and_in_the_time_they_take() {
     };
     let paper = "radius = 1.8\nspeed = 4.0"; // 2.83 s a loop
     accepted(&loops("loops = 1000.0", paper));
-    refused(&loops("loops = 1000.001", paper), "run.loops");
+    refused(&loops("loops = 1000.001", paper), "episode.loops");
     accepted(&loops("loops = 1.0\nwarmup_loops = 1000.0", paper));
-    refused(&loops("loops = 1.0\nwarmup_loops = 1000.001", paper), "run.warmup_loops");
+    refused(&loops("loops = 1.0\nwarmup_loops = 1000.001", paper), "episode.warmup_loops");
     // A slow, wide circle: 2 pi 100 m / 1 m/s = 628 s a loop, so six loops exceed an hour.
     let slow = "radius = 100.0\nspeed = 1.0";
     accepted(&loops("loops = 5.0", slow));
-    let msg = refused(&loops("loops = 6.0", slow), "run.loops");
+    let msg = refused(&loops("loops = 6.0", slow), "episode.loops");
     assert!(msg.contains("3600"), "{msg}");
-    refused(&loops("loops = 1.0\nwarmup_loops = 6.0", slow), "run.warmup_loops");
+    refused(&loops("loops = 1.0\nwarmup_loops = 6.0", slow), "episode.warmup_loops");
 }
 
 #[test]

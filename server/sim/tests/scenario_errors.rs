@@ -4,7 +4,7 @@ use quadzen_sim::{scenario::Scenario, scenario::ScenarioError};
 
 const GOOD: &str = r#"
 name = "t"
-[run]
+[episode]
 duration = 1.0
 [trajectory]
 kind = "circle"
@@ -173,22 +173,25 @@ fn decoding_errors_inside_trajectory_and_heading_name_the_key_and_its_line() {
     }
 }
 
-/// `set_run` checks a new `[run]` as a file's is checked, and leaves the scenario as it was
+/// `set_episode` checks a new `[episode]` as a file's is checked, and leaves the scenario as it was
 /// when the check fails.
 #[test]
-fn set_run_checks_the_run_as_the_file_does() {
-    use quadzen_sim::scenario::RunSpec;
+fn set_episode_checks_the_episode_as_the_file_does() {
+    use quadzen_sim::scenario::EpisodeSpec;
     let mut s = Scenario::from_toml(GOOD, "good.toml").expect("parses");
     let period = s.reference().period().expect("a constant-speed circle repeats");
-    s.set_run(RunSpec { loops: Some(3.0), warmup_loops: Some(0.5), ..RunSpec::default() }).expect("valid");
+    s.set_episode(EpisodeSpec { loops: Some(3.0), warmup_loops: Some(0.5), ..EpisodeSpec::default() }).expect("valid");
     assert_eq!((s.warmup(), s.duration()), (0.5 * period, 3.0 * period));
-    assert_eq!(s.file().run.loops, Some(3.0));
-    for (run, key) in [
-        (RunSpec { loops: Some(5000.0), ..RunSpec::default() }, "run.loops"),
-        (RunSpec { duration: Some(1.0), warmup_loops: Some(-1.0), ..RunSpec::default() }, "run.warmup_loops"),
-        (RunSpec { duration: Some(1.0), loops: Some(1.0), ..RunSpec::default() }, "run"),
+    assert_eq!(s.file().episode.loops, Some(3.0));
+    for (episode, key) in [
+        (EpisodeSpec { loops: Some(5000.0), ..EpisodeSpec::default() }, "episode.loops"),
+        (
+            EpisodeSpec { duration: Some(1.0), warmup_loops: Some(-1.0), ..EpisodeSpec::default() },
+            "episode.warmup_loops",
+        ),
+        (EpisodeSpec { duration: Some(1.0), loops: Some(1.0), ..EpisodeSpec::default() }, "episode"),
     ] {
-        match s.set_run(run) {
+        match s.set_episode(episode) {
             Err(ScenarioError::Invalid { source_name, key: k, .. }) => {
                 assert_eq!((source_name.as_str(), k.as_str()), ("t", key));
             }
@@ -210,13 +213,13 @@ fn loops_on_a_non_periodic_trajectory_is_rejected() {
         .replace("duration = 1.0", "loops = 2")
         .replace("speed = 4.0", "ramp = { max_speed = 5.0, duration = 30.0 }");
     let msg = error_of(&text);
-    assert_mentions(&msg, &["run.loops", "periodic"]);
+    assert_mentions(&msg, &["episode.loops", "periodic"]);
 }
 
 #[test]
 fn missing_duration_says_what_to_give() {
     let msg = error_of(&GOOD.replace("duration = 1.0", ""));
-    assert_mentions(&msg, &["run", "run.duration", "run.loops"]);
+    assert_mentions(&msg, &["`episode`", "episode.duration", "episode.loops"]);
 }
 
 #[test]

@@ -63,7 +63,7 @@ mod tests {
 
     fn scenario(action_mode: &str) -> Arc<Scenario> {
         let text = format!(
-            "name = \"t\"\n[run]\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n\
+            "name = \"t\"\n[episode]\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n\
              [env]\naction_mode = \"{action_mode}\"\n"
         );
         Arc::new(Scenario::from_toml(&text, "test").expect("valid"))

@@ -219,7 +219,8 @@ mod tests {
 
     #[test]
     fn every_part_names_bounds_and_writes_exactly_its_width() {
-        let text = "name = \"t\"\n[run]\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n";
+        let text =
+            "name = \"t\"\n[episode]\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n";
         let reference = crate::scenario::Scenario::from_toml(text, "test").expect("valid").reference().clone();
         let est = Estimate {
             p: Vec3::new(0.1, 0.2, 0.3),

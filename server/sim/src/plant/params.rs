@@ -183,7 +183,9 @@ impl PlantParams {
     /// motor lag and gyroscopic torque come with rotors.
     pub(crate) fn validate(&self) -> Result<(), Invalid> {
         self.vehicle.validate()?;
-        b::DRAG.check_each(&self.drag)?;
+        b::DRAG_DX.check(self.drag[0])?;
+        b::DRAG_DY.check(self.drag[1])?;
+        b::DRAG_DZ.check(self.drag[2])?;
         b::KH.check(self.kh)?;
         b::TORQUE_DRAG_A.check_each(&self.torque_drag_a)?;
         b::TORQUE_DRAG_B.check_each(&self.torque_drag_b)?;

@@ -67,7 +67,7 @@ impl Bound {
         self.check_as(self.key, x)
     }
 
-    /// As `check`, naming `key` (an element such as `plant.drag[1]`, or a key that shares
+    /// As `check`, naming `key` (an element such as `plant.wind.mean[1]`, or a key that shares
     /// this bound).
     pub(crate) fn check_as(&self, key: &str, x: f64) -> Result<f64, Invalid> {
         if self.contains(x) { Ok(x) } else { Err(Invalid::number(key, x, self.allowed())) }
@@ -143,12 +143,13 @@ pub(crate) const HORIZON_COUNT: Bound =
 /// The length of every string and list key.
 pub const LENGTHS: &[Bound] = &[NAME, DESCRIPTION, HORIZON_COUNT];
 
-// [run]. A loop count turns into a time through the trajectory's period; the time it gives
+// [episode]. A loop count turns into a time through the trajectory's period; the time it gives
 // must also lie in the time's range.
-pub(crate) const RUN_DURATION: Bound = Bound::above("run.duration", "a time", "s", 0.0, 3600.0);
-pub(crate) const RUN_LOOPS: Bound = Bound::above("run.loops", "a number of loops", "", 0.0, 1000.0);
-pub(crate) const RUN_WARMUP: Bound = Bound::closed("run.warmup", "a time", "s", 0.0, 3600.0);
-pub(crate) const RUN_WARMUP_LOOPS: Bound = Bound::closed("run.warmup_loops", "a number of loops", "", 0.0, 1000.0);
+pub(crate) const EPISODE_DURATION: Bound = Bound::above("episode.duration", "a time", "s", 0.0, 3600.0);
+pub(crate) const EPISODE_LOOPS: Bound = Bound::above("episode.loops", "a number of loops", "", 0.0, 1000.0);
+pub(crate) const EPISODE_WARMUP: Bound = Bound::closed("episode.warmup", "a time", "s", 0.0, 3600.0);
+pub(crate) const EPISODE_WARMUP_LOOPS: Bound =
+    Bound::closed("episode.warmup_loops", "a number of loops", "", 0.0, 1000.0);
 
 // [vehicle]
 pub(crate) const MASS: Bound = Bound::closed("vehicle.mass", "a mass", "kg", 0.01, 100.0);
@@ -166,8 +167,10 @@ pub(crate) const ROTOR_INERTIA: Bound =
 pub(crate) const MOTOR_TIME_CONSTANT: Bound = Bound::closed("vehicle.motor_time_constant", "a time", "s", 0.0, 1.0);
 
 // [plant]
-pub(crate) const DRAG: Bound = Bound::closed("plant.drag", "a drag coefficient", "1/s", 0.0, 10.0);
-pub(crate) const KH: Bound = Bound::closed("plant.kh", "a thrust coefficient", "1/m", 0.0, 1.0);
+pub(crate) const DRAG_DX: Bound = Bound::closed("plant.drag.dx", "a drag coefficient", "1/s", 0.0, 10.0);
+pub(crate) const DRAG_DY: Bound = Bound::closed("plant.drag.dy", "a drag coefficient", "1/s", 0.0, 10.0);
+pub(crate) const DRAG_DZ: Bound = Bound::closed("plant.drag.dz", "a drag coefficient", "1/s", 0.0, 10.0);
+pub(crate) const KH: Bound = Bound::closed("plant.drag.kh", "a thrust coefficient", "1/m", 0.0, 1.0);
 pub(crate) const TORQUE_DRAG_A: Bound = Bound::closed("plant.torque_drag_a", "a coefficient", "N s", 0.0, 10.0);
 pub(crate) const TORQUE_DRAG_B: Bound = Bound::closed("plant.torque_drag_b", "a coefficient", "N m s", 0.0, 10.0);
 pub(crate) const RATE_LOOP_HZ: Bound = Bound::closed("plant.rate_loop.rate_hz", "a rate", "Hz", 50.0, 20_000.0);
@@ -258,10 +261,10 @@ pub(crate) const RANDOMIZE_SPEED_SCALE: Bound = Bound::closed("env.randomize.spe
 
 /// The range of every numeric key, in the order of `docs/scenarios.md`.
 pub const BOUNDS: &[Bound] = &[
-    RUN_DURATION,
-    RUN_LOOPS,
-    RUN_WARMUP,
-    RUN_WARMUP_LOOPS,
+    EPISODE_DURATION,
+    EPISODE_LOOPS,
+    EPISODE_WARMUP,
+    EPISODE_WARMUP_LOOPS,
     MASS,
     INERTIA,
     ARM_X,
@@ -272,7 +275,9 @@ pub const BOUNDS: &[Bound] = &[
     THRUST_COEFFICIENT,
     ROTOR_INERTIA,
     MOTOR_TIME_CONSTANT,
-    DRAG,
+    DRAG_DX,
+    DRAG_DY,
+    DRAG_DZ,
     KH,
     TORQUE_DRAG_A,
     TORQUE_DRAG_B,
@@ -374,6 +379,6 @@ mod tests {
         assert_eq!(LATENCY.allowed(), "a delay in s between 0 and 1");
         assert_eq!(CONTROL_RATE_HZ.allowed(), "a rate in Hz, > 0 and <= 20000");
         assert_eq!(CONTROL_RATE_HZ.interval(), "(0, 20000]");
-        assert_eq!(RUN_LOOPS.allowed(), "a number of loops, > 0 and <= 1000");
+        assert_eq!(EPISODE_LOOPS.allowed(), "a number of loops, > 0 and <= 1000");
     }
 }

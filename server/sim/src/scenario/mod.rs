@@ -1,4 +1,4 @@
-//! Scenarios: a TOML file that describes a run completely (vehicle, plant effects, controller,
+//! Scenarios: a TOML file that describes an episode completely (vehicle, plant effects, controller,
 //! trajectory, rates, duration, seed). Parsing is strict: an unknown key or a bad value is an
 //! error naming the source, the key and what is allowed.
 //!
@@ -17,7 +17,7 @@ mod schema;
 pub use cost::ScenarioCost;
 pub use env_spec::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
 pub use error::ScenarioError;
-pub use schema::{ControllerSpec, ControllerVariant, PlantPreset, PlantSpec, RunSpec, ScenarioFile};
+pub use schema::{ControllerSpec, ControllerVariant, EpisodeSpec, PlantPreset, PlantSpec, ScenarioFile};
 
 pub(crate) use error::{Invalid, number, rounded};
 
@@ -34,7 +34,7 @@ use crate::trajectory::{HeadingSpec, PathSpec, Reference};
 /// The decoded [`ScenarioFile`] is turned once into a `Scenario` by
 /// [`from_file`](Self::from_file) (or [`from_toml`](Self::from_toml)), which checks every
 /// value; the fields are private, so what was checked stays so. Read them through the
-/// accessors; [`set_controller`](Self::set_controller) and [`set_run`](Self::set_run), which
+/// accessors; [`set_controller`](Self::set_controller) and [`set_episode`](Self::set_episode), which
 /// check what they change, are the only ways to change a scenario.
 #[derive(Debug, Clone)]
 pub struct Scenario {
@@ -169,16 +169,16 @@ impl Scenario {
         self.controller.drag = variant.drag(self.file.controller.drag);
     }
 
-    /// Replaces the `[run]` section: the warm-up and the measured time, checked as in a file
+    /// Replaces the `[episode]` section: the warm-up and the measured time, checked as in a file
     /// (each key's range, loops only on a periodic trajectory, and the cap on the episode's
     /// control steps). An error names the scenario's name as its source and leaves the
     /// scenario unchanged.
-    pub fn set_run(&mut self, run: RunSpec) -> Result<(), ScenarioError> {
+    pub fn set_episode(&mut self, episode: EpisodeSpec) -> Result<(), ScenarioError> {
         let (warmup, duration) =
-            run_times(&run, self.reference.period(), self.control_hz).map_err(|e| e.in_source(&self.name))?;
+            episode_times(&episode, self.reference.period(), self.control_hz).map_err(|e| e.in_source(&self.name))?;
         self.warmup = warmup;
         self.duration = duration;
-        self.file.run = run;
+        self.file.episode = episode;
         Ok(())
     }
 
@@ -251,7 +251,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
 
     let reference = file.trajectory.build(&file.heading)?;
 
-    let (warmup, duration) = run_times(&file.run, reference.period(), c.rate_hz)?;
+    let (warmup, duration) = episode_times(&file.episode, reference.period(), c.rate_hz)?;
     file.env.validate()?;
     check_commands_in_flight(b::LATENCY.key, plant.latency, c.rate_hz)?;
     if let Some([_, hi]) = file.env.randomize.latency {
@@ -277,11 +277,11 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
     })
 }
 
-/// The warm-up and the measured time of `run`, s, on a trajectory of `period` flown at
+/// The warm-up and the measured time of `episode`, s, on a trajectory of `period` flown at
 /// `control_hz`.
-fn run_times(run: &RunSpec, period: Option<f64>, control_hz: f64) -> Result<(f64, f64), Invalid> {
-    let (warmup, duration) = run.resolve(period)?;
-    check_episode_steps(run, warmup, duration, control_hz)?;
+fn episode_times(episode: &EpisodeSpec, period: Option<f64>, control_hz: f64) -> Result<(f64, f64), Invalid> {
+    let (warmup, duration) = episode.resolve(period)?;
+    check_episode_steps(episode, warmup, duration, control_hz)?;
     Ok((warmup, duration))
 }
 
@@ -291,13 +291,13 @@ fn episode_steps(warmup: f64, duration: f64, control_hz: f64) -> f64 {
     ((warmup + duration) * control_hz).round()
 }
 
-fn check_episode_steps(run: &RunSpec, warmup: f64, duration: f64, control_hz: f64) -> Result<(), Invalid> {
+fn check_episode_steps(episode: &EpisodeSpec, warmup: f64, duration: f64, control_hz: f64) -> Result<(), Invalid> {
     let Limit { name, max } = b::CONTROL_STEPS_PER_EPISODE;
     let steps = episode_steps(warmup, duration, control_hz);
     if steps <= max as f64 {
         return Ok(());
     }
-    let (key, value) = run.length_key();
+    let (key, value) = episode.length_key();
     Err(Invalid::number(
         key,
         value,

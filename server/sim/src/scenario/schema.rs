@@ -28,7 +28,7 @@ pub struct ScenarioFile {
     pub seed: u64,
     /// How long to fly and what to measure.
     #[serde(default)]
-    pub run: RunSpec,
+    pub episode: EpisodeSpec,
     /// Vehicle parameters; defaults to the paper's racer.
     #[serde(default)]
     pub vehicle: VehicleParams,
@@ -59,10 +59,10 @@ impl ScenarioFile {
     }
 }
 
-/// Duration and measurement window.
+/// The `[episode]` table: how long a flight lasts, and when its measurement starts.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct RunSpec {
+pub struct EpisodeSpec {
     /// Flight time after the warm-up, s. Give this or `loops`.
     pub duration: Option<f64>,
     /// Number of loops of a periodic trajectory after the warm-up. Give this or `duration`.
@@ -91,10 +91,9 @@ pub struct PlantSpec {
     /// `ideal` or `realistic` (default).
     #[serde(default)]
     pub preset: PlantPreset,
-    /// True (d_x, d_y, d_z), 1/s; at hover with `drag_model = "rotor_speed"`.
-    pub drag: Option<[f64; 3]>,
-    /// True k_h, 1/m.
-    pub kh: Option<f64>,
+    /// The true drag, spelt as `[controller] drag` is: `{ dx, dy, dz, kh }` (d in 1/s, at
+    /// hover with `drag_model = "rotor_speed"`; k_h in 1/m).
+    pub drag: Option<DragCoefficients>,
     /// `constant` or `rotor_speed`.
     pub drag_model: Option<DragModel>,
     /// Diagonal of A in P (4), N s.
@@ -125,11 +124,9 @@ impl PlantSpec {
             PlantPreset::Realistic => PlantParams::realistic(),
         };
         p.vehicle = vehicle.clone();
-        if let Some(x) = self.drag {
-            p.drag = x;
-        }
-        if let Some(x) = self.kh {
-            p.kh = x;
+        if let Some(d) = self.drag {
+            p.drag = [d.dx, d.dy, d.dz];
+            p.kh = d.kh;
         }
         if let Some(x) = self.drag_model {
             p.drag_model = x;
@@ -217,7 +214,7 @@ impl Default for ControllerSpec {
     }
 }
 
-impl RunSpec {
+impl EpisodeSpec {
     /// The warm-up and the measured time, s. A number of loops needs the trajectory's
     /// `period` (s), and the time it gives must lie in the time's range too, because the
     /// period can be long.
@@ -249,28 +246,28 @@ impl RunSpec {
             }
         };
         let duration = match (self.duration, self.loops) {
-            (Some(d), None) => b::RUN_DURATION.check(d)?,
-            (None, Some(n)) => loops(&b::RUN_LOOPS, &b::RUN_DURATION, n)?,
+            (Some(d), None) => b::EPISODE_DURATION.check(d)?,
+            (None, Some(n)) => loops(&b::EPISODE_LOOPS, &b::EPISODE_DURATION, n)?,
             (None, None) => {
-                return Err(Invalid::new("run", "neither", "give run.duration (s) or run.loops"));
+                return Err(Invalid::new("episode", "neither", "give episode.duration (s) or episode.loops"));
             }
             (Some(_), Some(_)) => {
                 return Err(Invalid::new(
-                    "run",
+                    "episode",
                     "both duration and loops",
-                    "give only one of run.duration and run.loops",
+                    "give only one of episode.duration and episode.loops",
                 ));
             }
         };
         let warmup = match (self.warmup, self.warmup_loops) {
             (None, None) => 0.0,
-            (Some(w), None) => b::RUN_WARMUP.check(w)?,
-            (None, Some(n)) => loops(&b::RUN_WARMUP_LOOPS, &b::RUN_WARMUP, n)?,
+            (Some(w), None) => b::EPISODE_WARMUP.check(w)?,
+            (None, Some(n)) => loops(&b::EPISODE_WARMUP_LOOPS, &b::EPISODE_WARMUP, n)?,
             (Some(_), Some(_)) => {
                 return Err(Invalid::new(
-                    "run",
+                    "episode",
                     "both warmup and warmup_loops",
-                    "give only one of run.warmup and run.warmup_loops",
+                    "give only one of episode.warmup and episode.warmup_loops",
                 ));
             }
         };
@@ -280,8 +277,8 @@ impl RunSpec {
     /// The key that sets the measured time, to name in errors about the episode's length.
     pub(crate) fn length_key(&self) -> (&'static str, f64) {
         match (self.duration, self.loops) {
-            (None, Some(n)) => ("run.loops", n),
-            (d, _) => ("run.duration", d.unwrap_or(0.0)),
+            (None, Some(n)) => ("episode.loops", n),
+            (d, _) => ("episode.duration", d.unwrap_or(0.0)),
         }
     }
 }
