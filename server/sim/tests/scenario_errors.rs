@@ -233,3 +233,9 @@ fn not_toml_at_all_is_a_parse_error_naming_the_file() {
     let msg = error_of("this is = = not toml");
     assert_mentions(&msg, &["bad.toml"]);
 }
+
+#[test]
+fn plant_drag_in_the_old_array_form_says_how_to_write_it() {
+    let msg = error_of(&format!("{GOOD}\n[plant]\ndrag = [0.5, 0.3, 0.0]\n"));
+    assert_mentions(&msg, &["plant.drag", "drag = { dx ="]);
+}

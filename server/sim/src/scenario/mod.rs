@@ -208,7 +208,7 @@ fn parse(text: &str, source_name: &str) -> Result<ScenarioFile, ScenarioError> {
             source_name: source_name.to_string(),
             key,
             line: line.unwrap_or_default(),
-            message: e.message().trim().to_string(),
+            message: hint(e.message().trim()),
         }
     };
     let de = toml::Deserializer::parse(text).map_err(|e| parse_error(".".into(), &e))?;
@@ -219,6 +219,16 @@ fn parse(text: &str, source_name: &str) -> Result<ScenarioFile, ScenarioError> {
             None => parse_error(key, e.inner()),
         }
     })
+}
+
+/// A parser message with what to write where serde's own words name a Rust type: drag was
+/// once an array plus `kh` in `[plant]`, and serde calls the table a struct of 4 elements.
+fn hint(message: &str) -> String {
+    if message.contains("DragCoefficients") {
+        format!("{message}; drag is a table: drag = {{ dx = 0.5, dy = 0.3, dz = 0.0, kh = 0.009 }}")
+    } else {
+        message.to_string()
+    }
 }
 
 /// The error inside the tagged table `[trajectory]` or `[heading]` (`table`), with its dotted
