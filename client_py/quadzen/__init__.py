@@ -61,6 +61,7 @@ from quadzen.errors import (
     VersionMismatch,
     ViewerStartFailed,
 )
+from quadzen.fleet import ServerInfo, servers
 
 __all__ = [
     "DEFAULT_ENDPOINT",
@@ -83,6 +84,7 @@ __all__ = [
     "ServerBuildMismatch",
     "ServerBusy",
     "ServerError",
+    "ServerInfo",
     "ServerUnavailable",
     "UnknownHandle",
     "VersionMismatch",
@@ -90,6 +92,7 @@ __all__ = [
     "connect",
     "find_server_binary",
     "security",
+    "servers",
 ]
 
 __version__ = "0.1.0"

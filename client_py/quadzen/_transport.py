@@ -370,6 +370,10 @@ class Connection:
         """Whether this connection started the (shared) embedded server."""
         return self._started is not None or bool(self._relay and self._relay.info.get("started_server"))
 
+    def _zenoh_session(self) -> Any:
+        """This process's own Zenoh session, or None through a relay (a forked child)."""
+        return getattr(self, "_session", None)
+
     @property
     def server_pid(self) -> int | None:
         """The pid of the embedded server on this endpoint, when a client on this machine

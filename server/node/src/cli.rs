@@ -29,6 +29,12 @@ pub enum Command {
     Identify(crate::identify::IdentifyArgs),
     /// Serve environments over Zenoh (make/reset/step/close), for the Python client.
     Serve(crate::serve::ServeArgs),
+    /// Route between servers and clients on several hosts: a Zenoh router (same endpoint
+    /// options as `serve`, loopback only by default).
+    Router(crate::router::RouterArgs),
+    /// List the servers reachable through an endpoint (a router or a server), with their
+    /// capacity.
+    Servers(crate::servers::ServersArgs),
     /// Answer queries with their own payload (the benchmark's round-trip floor).
     #[command(hide = true)]
     Echo(crate::echo::EchoArgs),

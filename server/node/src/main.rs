@@ -8,8 +8,10 @@ mod echo;
 mod eval;
 mod fly;
 mod identify;
+mod router;
 mod scenarios;
 mod serve;
+mod servers;
 mod speed_table;
 mod viz;
 
@@ -27,6 +29,8 @@ fn main() -> ExitCode {
         cli::Command::Serve(args) => serve::exec(&args),
         cli::Command::Echo(args) => echo::exec(&args),
         cli::Command::Blueprint(args) => blueprint::exec(&args),
+        cli::Command::Router(args) => router::exec(&args),
+        cli::Command::Servers(args) => servers::exec(&args),
         cli::Command::Scenarios => {
             for (name, _) in scenarios::BUILTIN {
                 println!("{name}");

@@ -8,12 +8,14 @@
 
 mod codec;
 mod codes;
+mod discovery;
 mod error;
 mod keys;
 mod messages;
 
 pub use codec::{DecodeError, MAX_REQUEST_BYTES, decode, decode_request, encode};
 pub use codes::{Autoreset, Camera, Crash, ErrorCode};
+pub use discovery::ServerInfo;
 pub use error::{ErrorReply, MAX_ERROR_MESSAGE_BYTES, truncate};
 pub use keys::{Operation, client_token_key, clients_key, operation_key, server_token_key, valid_server_id};
 pub use messages::{

@@ -6,8 +6,8 @@ use std::sync::Arc;
 
 use quadzen_protocol::{
     Autoreset, BatchReply, CloseReply, CloseRequest, DecodeError, ErrorCode, ErrorReply, Hello, HelloReply, MakeReply,
-    MakeRequest, Operation, PROTOCOL_VERSION, RenderReply, RenderRequest, ResetRequest, SpaceSpec, StepRequest,
-    decode_request, encode, truncate,
+    MakeRequest, Operation, PROTOCOL_VERSION, RenderReply, RenderRequest, ResetRequest, ServerInfo, SpaceSpec,
+    StepRequest, decode_request, encode, truncate,
 };
 use quadzen_sim::env::{
     AutoresetMode, BatchOutput, BoxSpace, EnvError, PRIVILEGED_NAMES, TrackEnvBatch, action_space, observation_space,
@@ -111,6 +111,22 @@ impl Server {
             Operation::Close => self.close(payload),
             Operation::Render => self.render(payload),
         }
+    }
+
+    /// The answer to a discovery query, JSON (see `ServerInfo`).
+    pub fn info(&self, id: &str, host: &str, threads: u32) -> Vec<u8> {
+        let info = ServerInfo {
+            id: id.into(),
+            host: host.into(),
+            threads,
+            env_limit: self.limits.max_envs_total as u64,
+            envs_in_use: self.registry.envs_in_use() as u64,
+            handles: self.registry.len() as u64,
+            protocol_version: PROTOCOL_VERSION,
+            server_version: env!("CARGO_PKG_VERSION").into(),
+            build_id: env!("QUADZEN_BUILD_ID").into(),
+        };
+        serde_json::to_vec(&info).unwrap_or_default()
     }
 
     fn hello(&self, payload: &[u8]) -> Reply {

@@ -7,11 +7,11 @@ mod registry;
 mod render;
 mod view;
 mod viewer_policy;
-mod zenoh_args;
+pub mod zenoh_args;
 
 pub use handlers::{DEFAULT_MAX_STEP_COST, Limits, Server};
 pub use viewer_policy::{DEFAULT_ALLOWED_HOSTS, ViewerPolicy};
-pub use zenoh_args::ZenohArgs;
+pub use zenoh_args::{ZenohArgs, effective as effective_zenoh, is_loopback_endpoint};
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -162,8 +162,23 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         }));
     }
 
-    // Declared once the queryables are up: clients that see the token can be served.
+    // Discovery: a query on the token key gets the server's capacity (docs/fleet.md).
     let token_key = server_token_key(&args.id);
+    let info_queryable = session
+        .declare_queryable(&token_key)
+        .await
+        .map_err(|e| anyhow!("declaring the discovery queryable {token_key}: {e}"))?;
+    {
+        let (server, id, host) = (server.clone(), args.id.clone(), host_name());
+        let threads = args.threads.unwrap_or_else(|| rayon::current_num_threads() as u32);
+        tasks.push(tokio::spawn(async move {
+            while let Ok(query) = info_queryable.recv_async().await {
+                let _ = query.reply(query.key_expr().clone(), server.info(&id, &host, threads)).await;
+            }
+        }));
+    }
+
+    // Declared once the queryables are up: clients that see the token can be served.
     let _token = session
         .liveliness()
         .declare_token(&token_key)
@@ -222,7 +237,7 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         on_off(effective.multicast_scouting),
         on_off(effective.gossip_scouting),
     );
-    let wide: Vec<&String> = effective.listen.iter().filter(|e| !is_loopback_endpoint(e)).collect();
+    let wide: Vec<&String> = effective.listen.iter().filter(|e| !zenoh_args::is_loopback_endpoint(e)).collect();
     if !wide.is_empty() {
         warn!(
             "listening beyond loopback on {wide:?}: anyone who reaches it can use this server unless the Zenoh configuration authenticates (docs/security.md)"
@@ -279,11 +294,13 @@ async fn refuse_duplicate(session: &zenoh::Session, id: &str) -> Result<()> {
     Ok(())
 }
 
-fn is_loopback_endpoint(endpoint: &str) -> bool {
-    let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
-    let addr = addr.split('#').next().unwrap_or(addr);
-    let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h).trim_matches(['[', ']']);
-    host == "localhost" || host == "::1" || host.starts_with("127.")
+/// This machine's host name, for discovery (`unknown` where the kernel does not say).
+fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|s| s.trim().to_string())
+        .ok()
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "unknown".into())
 }
 
 /// Ctrl-C or SIGTERM.

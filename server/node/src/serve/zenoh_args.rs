@@ -41,10 +41,10 @@ struct SafeDefault {
     value: String,
 }
 
-fn defaults() -> Vec<SafeDefault> {
+fn defaults(mode: &str) -> Vec<SafeDefault> {
     let d = |key: &'static str, value: &str| SafeDefault { key, value: value.to_string() };
     vec![
-        d("mode", r#""peer""#),
+        d("mode", &format!(r#""{mode}""#)),
         d("listen/endpoints", &format!(r#"["{DEFAULT_LISTEN}"]"#)),
         d("scouting/multicast/enabled", "false"),
         d("scouting/gossip/enabled", "false"),
@@ -64,9 +64,15 @@ pub struct Effective {
 }
 
 impl ZenohArgs {
-    /// The session configuration: the safe defaults, the file over them, then the endpoints of
-    /// the command line over both.
+    /// The session configuration of a peer (`serve`, `echo`): the safe defaults, the file
+    /// over them, then the endpoints of the command line over both.
     pub fn config(&self) -> Result<zenoh::Config> {
+        self.config_as("peer")
+    }
+
+    /// As [`config`](Self::config), in Zenoh `mode` (`peer` or `router`) unless the file
+    /// sets one.
+    pub fn config_as(&self, mode: &str) -> Result<zenoh::Config> {
         let (mut config, file_keys) = match &self.zenoh_config {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
@@ -79,7 +85,7 @@ impl ZenohArgs {
             }
             None => (zenoh::Config::default(), None),
         };
-        for d in defaults() {
+        for d in defaults(mode) {
             let set_by_file = file_keys.as_ref().is_some_and(|v| has_key(v, d.key));
             if !set_by_file {
                 config
@@ -123,6 +129,14 @@ pub fn effective(config: &zenoh::Config) -> Effective {
         multicast_scouting: on("scouting/multicast/enabled"),
         gossip_scouting: on("scouting/gossip/enabled"),
     }
+}
+
+/// Whether `endpoint` (`tcp/HOST:PORT`, ...) listens on loopback only.
+pub fn is_loopback_endpoint(endpoint: &str) -> bool {
+    let addr = endpoint.split_once('/').map_or(endpoint, |(_, a)| a);
+    let addr = addr.split('#').next().unwrap_or(addr);
+    let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h).trim_matches(['[', ']']);
+    host == "localhost" || host == "::1" || host.starts_with("127.")
 }
 
 /// Whether the JSON object `v` has the slash-separated `key`.

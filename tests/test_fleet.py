@@ -1,0 +1,94 @@
+"""Several servers behind one `quadzen router` on loopback: discovery by liveliness, capacity
+from the servers themselves, and a client of the router reaching each server (issue 13 §1-2)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadzen
+from quadzen.vector import TrackVectorEnv
+
+from conftest import BINARY, Server, free_port, start_server
+
+
+@pytest.fixture()
+def router(tmp_path: Path) -> Iterator[str]:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    log = (tmp_path / "router.log").open("wb")
+    proc = subprocess.Popen([BINARY, "router", "--listen", endpoint], stdout=log, stderr=log)
+    time.sleep(0.5)
+    try:
+        assert proc.poll() is None, (tmp_path / "router.log").read_text()
+        yield endpoint
+    finally:
+        proc.kill()
+        proc.wait()
+        log.close()
+
+
+def behind(router: str, server_id: str, *extra: str) -> Server:
+    """A server that listens on a loopback port of its own and connects to the router."""
+    return start_server("--connect", router, *extra, server_id=server_id)
+
+
+def test_the_router_lists_its_servers_with_their_capacity_and_forgets_a_dead_one(router: str) -> None:
+    a, b = behind(router, "fleet-a"), behind(router, "fleet-b", "--threads", "1", "--max-envs", "512")
+    conn = quadzen.connect(router, server_id="fleet-a")
+    try:
+        envs = TrackVectorEnv(3, "hover", connection=conn)
+        listed = {s.id: s for s in quadzen.servers(conn)}
+        assert set(listed) == {"fleet-a", "fleet-b"}, listed
+        assert listed["fleet-a"].envs_in_use == 3 and listed["fleet-a"].handles == 1
+        assert listed["fleet-b"].threads == 1 and listed["fleet-b"].env_limit == 512
+        assert listed["fleet-b"].free_envs == 512 and listed["fleet-b"].usable
+        assert listed["fleet-a"].protocol_version == quadzen._wire.PROTOCOL_VERSION
+        envs.close()
+
+        # The CLI prints the same, one JSON object per server.
+        out = subprocess.run(
+            [BINARY, "servers", "--connect", router, "--json"], capture_output=True, text=True, check=True
+        )
+        assert {json.loads(line)["id"] for line in out.stdout.splitlines()} == {"fleet-a", "fleet-b"}
+
+        b.kill()
+        deadline = time.monotonic() + 10
+        while {s.id for s in quadzen.servers(conn, timeout=0.5)} != {"fleet-a"}:
+            assert time.monotonic() < deadline, "a killed server stays listed"
+        # The survivor still serves through the router.
+        envs = TrackVectorEnv(2, "hover", connection=conn)
+        obs, _ = envs.reset(seed=0)
+        assert np.isfinite(obs).all()
+        envs.close()
+    finally:
+        conn.close()
+        a.kill()
+        b.kill()
+
+
+def test_a_client_of_the_router_reaches_every_server_by_id(router: str) -> None:
+    servers = [behind(router, f"fleet-{i}") for i in range(2)]
+    try:
+        for s in servers:
+            conn = quadzen.connect(router, server_id=s.server_id)
+            envs = TrackVectorEnv(2, "hover", connection=conn)
+            assert {i.id: i.envs_in_use for i in quadzen.servers(conn)}[s.server_id] == 2
+            envs.close()
+            conn.close()
+    finally:
+        for s in servers:
+            s.kill()
+
+
+def test_servers_behind_nothing_is_an_empty_list_and_the_cli_says_where_it_asked() -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    out = subprocess.run(
+        [BINARY, "servers", "--connect", endpoint, "--timeout", "0.3"], capture_output=True, text=True
+    )
+    assert endpoint in out.stdout + out.stderr, out
