@@ -17,7 +17,14 @@ import numpy as np
 import numpy.typing as npt
 
 from quadzen import _checks, _wire
-from quadzen._transport import DEFAULT_ENDPOINT, DEFAULT_SERVER_ID, Connection, acquire_shared, release_shared
+from quadzen._transport import (
+    DEFAULT_ENDPOINT,
+    DEFAULT_SERVER_ID,
+    Connection,
+    PendingReply,
+    acquire_shared,
+    release_shared,
+)
 from quadzen._viewer import server_side_save
 from quadzen.codes import Autoreset, Camera
 from quadzen.errors import InvalidArgument, InvalidArgumentType
@@ -169,13 +176,16 @@ class EnvHandle:
         return _wire.decode_batch_reply(self.connection.request("reset", payload))
 
     def step(self, actions: npt.ArrayLike) -> _wire.BatchReply:
+        return _wire.decode_batch_reply(self.send_step(actions).wait())
+
+    def send_step(self, actions: npt.ArrayLike) -> PendingReply:
+        """Checks and sends a step without waiting for its reply (``decode_batch_reply`` of
+        ``.wait()`` is what ``step`` returns)."""
         a = np.asarray(actions)
         fits = a.size == self.num_envs * 4 and (a.ndim == 1 or (a.ndim == 2 and a.shape[1] == 4))
         if fits and a.dtype == np.float32 and a.flags.c_contiguous:
             # The common case, checked cheaply; the server rejects NaN/inf itself.
-            return _wire.decode_batch_reply(
-                self.connection.request("step", _wire.encode_step(self.spec.handle, a))
-            )
+            return self.connection.send("step", _wire.encode_step(self.spec.handle, a))
         if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)):
             raise InvalidArgument(
                 f"action shape {a.shape} does not fit {self.num_envs} envs x 4 "
@@ -192,9 +202,7 @@ class EnvHandle:
             _checks.float32_actions(a, self._actions)
         else:
             np.copyto(target, a, casting="unsafe")
-        return _wire.decode_batch_reply(
-            self.connection.request("step", _wire.encode_step(self.spec.handle, self._actions))
-        )
+        return self.connection.send("step", _wire.encode_step(self.spec.handle, self._actions))
 
     def render(self, env: int, width: int, height: int, camera: str) -> npt.NDArray[np.uint8]:
         """A height x width x 3 RGB frame of env ``env`` now, drawn by the server; a writable

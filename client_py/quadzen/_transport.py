@@ -98,6 +98,43 @@ def _endpoint_accepts(endpoint: str) -> bool:
         return False
 
 
+class PendingReply:
+    """A query sent and not yet answered (``Connection.send``)."""
+
+    __slots__ = ("_conn", "_error", "_op", "_replies", "_result", "_sent")
+
+    def __init__(self, conn: Connection | None, op: str, replies: Any, sent: float) -> None:
+        self._conn, self._op, self._replies, self._sent = conn, op, replies, sent
+        self._result: bytes | None = None
+        self._error: BaseException | None = None
+
+    @classmethod
+    def done(cls, result: bytes) -> PendingReply:
+        p = cls(None, "", None, 0.0)
+        p._result = result
+        return p
+
+    @classmethod
+    def failed(cls, error: BaseException) -> PendingReply:
+        p = cls(None, "", None, 0.0)
+        p._error = error
+        return p
+
+    def wait(self) -> bytes:
+        """The reply bytes, or the server's typed error; waits for them at most the timeout."""
+        if self._conn is not None:
+            conn, self._conn = self._conn, None
+            try:
+                self._result = conn._collect(self._op, self._replies, self._sent)
+            except BaseException as e:
+                self._error = e
+            self._replies = None
+        if self._error is not None:
+            raise self._error
+        assert self._result is not None
+        return self._result
+
+
 class Connection:
     """A Zenoh session to one quadzen server, shared by every env made through it.
 
@@ -437,6 +474,11 @@ class Connection:
 
     def request(self, op: str, payload: bytes) -> bytes:
         """One query; returns the reply bytes of the pinned server, or raises its typed error."""
+        return self.send(op, payload).wait()
+
+    def send(self, op: str, payload: bytes) -> PendingReply:
+        """Sends one query without waiting for its reply: ``.wait()`` on the result returns what
+        ``request`` would. Through a relay (a forked child) the query completes here."""
         if self._closed:
             raise QuadzenError("this connection is closed")
         if os.getpid() != self._pid:
@@ -450,12 +492,18 @@ class Connection:
                 f"{_wire.MAX_REQUEST_BYTES} bytes (an inline scenario or overrides too large?)"
             )
         if self._relay is not None:
-            return self._relay.request(op, payload)
+            try:
+                return PendingReply.done(self._relay.request(op, payload))
+            except QuadzenError as e:
+                return PendingReply.failed(e)
+        return PendingReply(self, op, self._queriers[op].get(payload=payload), time.monotonic())
+
+    def _collect(self, op: str, replies: Any, sent: float) -> bytes:
+        """The reply bytes of the pinned server among ``replies``, or its typed error."""
         foreign: set[str] = set()
         result: bytes | None = None
         error: Exception | None = None
-        sent = time.monotonic()
-        for reply in self._queriers[op].get(payload=payload):
+        for reply in replies:
             err = reply.err
             if err is not None and bytes(err.payload.to_bytes()) == _ZENOH_TIMEOUT:
                 # Zenoh's own reply when the query timed out (its replier id is not the

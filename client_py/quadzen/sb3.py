@@ -45,14 +45,16 @@ class TrackVecEnv(VecEnv):  # type: ignore[misc]
         return obs.copy()
 
     def step_async(self, actions: np.ndarray) -> None:
+        # Truly asynchronous: the servers step while SB3 does its own bookkeeping.
         self._actions = np.asarray(actions, dtype=np.float32)
+        self.venv.step_async(self._actions)
 
     def step_wait(
         self,
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_], list[dict[str, Any]]]:
         if self._actions is None:
             raise RuntimeError("step_wait called before step_async")
-        obs, reward, terminated, truncated, info = self.venv.step(self._actions)
+        obs, reward, terminated, truncated, info = self.venv.step_wait()
         dones = terminated | truncated
         final_mask = info["_final_obs"]
         final_obs = info["final_obs"]

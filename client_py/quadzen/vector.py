@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -13,9 +14,18 @@ from gymnasium.vector.utils import batch_space
 
 from quadzen import _checks, _wire
 from quadzen._handle import EnvHandle, frame_options
-from quadzen._transport import Connection
+from quadzen._transport import Connection, PendingReply
 from quadzen._viewer import viewer_sink
 from quadzen.env import RENDER_MODES, ServerBacked, box_from_spec, render_mode_checked
+from quadzen.errors import QuadzenError
+
+StepReturn = tuple[
+    npt.NDArray[np.float32],
+    npt.NDArray[np.float32],
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.bool_],
+    dict[str, Any],
+]
 
 _MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
@@ -62,6 +72,9 @@ class TrackVectorEnv(
     The vector env cannot be copied or pickled (``TypeError``); one dropped without
     ``close()`` frees its server envs when it is garbage-collected.
     """
+
+    # A step sent by step_async and not yet collected by step_wait.
+    _pending: PendingReply | None = None
 
     def __init__(
         self,
@@ -127,6 +140,7 @@ class TrackVectorEnv(
 
     def render(self) -> tuple[npt.NDArray[np.uint8], ...] | None:
         """With ``render_mode="rgb_array"``, one frame per env of ``render_envs``."""
+        self._idle("render()")
         if self.render_mode != "rgb_array":
             return None
         width, height, camera = self._frame
@@ -152,6 +166,7 @@ class TrackVectorEnv(
     def reset(
         self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        self._idle("reset()")
         base, seeds = _checks.vector_seeds(seed, self.num_envs, "seed")
         # Gymnasium seeds the vector env's own RNG from an int only.
         super().reset(seed=base)
@@ -159,16 +174,32 @@ class TrackVectorEnv(
         r = self._handle.reset(seeds, mask)
         return r.obs.reshape(self.num_envs, -1), self._info(r)
 
-    def step(
-        self, actions: npt.ArrayLike
-    ) -> tuple[
-        npt.NDArray[np.float32],
-        npt.NDArray[np.float32],
-        npt.NDArray[np.bool_],
-        npt.NDArray[np.bool_],
-        dict[str, Any],
-    ]:
-        r = self._handle.step(actions)
+    def step(self, actions: npt.ArrayLike) -> StepReturn:
+        self._idle("step()")
+        return self._result(self._handle.step(actions))
+
+    def step_async(self, actions: npt.ArrayLike) -> None:
+        """Sends a step and returns at once; ``step_wait()`` returns what ``step`` would have.
+        Meanwhile the servers step and the caller computes (the next policy batch, say); no
+        other call on this env may come in between (``QuadzenError``). A bad action shape or
+        dtype raises here; the server's errors (NaN, an ended env) raise from ``step_wait``, after
+        which the env takes calls again. ``actions`` is encoded before this returns, so the
+        caller may overwrite it at once."""
+        self._idle("step_async()")
+        self._pending = self._handle.send_step(actions)
+
+    def step_wait(self) -> StepReturn:
+        """The result of the step ``step_async`` sent, waiting for it at most the timeout."""
+        if self._pending is None:
+            raise QuadzenError("step_wait() without a step_async() before it")
+        pending, self._pending = self._pending, None
+        return self._result(_wire.decode_batch_reply(pending.wait()))
+
+    def _idle(self, call: str) -> None:
+        if self._pending is not None:
+            raise QuadzenError(f"{call} between step_async() and step_wait(): call step_wait() first")
+
+    def _result(self, r: _wire.BatchReply) -> StepReturn:
         return (
             r.obs.reshape(self.num_envs, -1),
             r.reward,
@@ -178,4 +209,9 @@ class TrackVectorEnv(
         )
 
     def close_extras(self, **kwargs: Any) -> None:
+        if self._pending is not None:
+            # A step still in flight: collect it, so nothing answers into a closed handle.
+            pending, self._pending = self._pending, None
+            with contextlib.suppress(QuadzenError):
+                pending.wait()
         self._handle.close()
