@@ -18,7 +18,7 @@ import pytest
 
 from quadzen import _checks, _handle, _wire
 from quadzen._handle import merged_overrides
-from quadzen._transport import Connection
+from quadzen._transport import Connection, PendingReply
 from quadzen.env import TrackEnv
 from quadzen.errors import InvalidArgument, InvalidArgumentType, QuadzenError
 from quadzen.vector import TrackVectorEnv
@@ -80,6 +80,12 @@ class FakeConnection:
         if op == "close":
             return b"\x01"
         raise Sent(op)
+
+    def send(self, op: str, payload: bytes) -> PendingReply:
+        try:
+            return PendingReply.done(self.request(op, payload))
+        except Sent as e:
+            return PendingReply.failed(e)
 
     def ops(self) -> list[str]:
         return [op for op, _ in self.requests]
