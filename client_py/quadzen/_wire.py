@@ -63,6 +63,9 @@ _U64 = struct.Struct("<Q")
 # The formats read as numpy views (the bulk columns) and as lists of ints (small metadata).
 _VIEWS: Final[dict[str, np.dtype[Any]]] = {"F32": np.dtype("<f4"), "U8": np.dtype("u1")}
 _INT_LISTS: Final[dict[str, np.dtype[Any]]] = {"U32": np.dtype("<u4"), "U64": np.dtype("<u8")}
+#: Arrays up to this size are copied into a request rather than viewed (measured: a memoryview
+#: costs more than copying a few kilobytes).
+_SMALL_ARRAY_BYTES: Final = 4096
 _SCALARS: Final = {
     "U8": struct.Struct("<B"),
     "U16": struct.Struct("<H"),
@@ -132,13 +135,11 @@ def _reader(fmt: Any) -> _Read:
         return lambda r: int.from_bytes(r.buf[r.take(16) : r.pos], "little")
     if fmt == "STR":
         return _read_string
-    if fmt == "BYTES":
-        return _read_view(_VIEWS["U8"])
+    if (column := _column_dtype(fmt)) is not None:
+        return _read_view(column)
     if isinstance(fmt, dict) and "SEQ" in fmt:
         item = fmt["SEQ"]
-        if item in _VIEWS:
-            return _read_view(_VIEWS[item])
-        if item in _INT_LISTS:
+        if isinstance(item, str) and item in _INT_LISTS:
             view = _read_view(_INT_LISTS[item])
             return lambda r: [int(x) for x in view(r)]
         read_item = _reader(item)
@@ -179,8 +180,9 @@ def _struct_reader(cls: type[Any]) -> _Read:
 def _column_dtype(fmt: Any) -> np.dtype[Any] | None:
     if fmt == "BYTES":
         return _VIEWS["U8"]
-    if isinstance(fmt, dict) and fmt.get("SEQ") in _VIEWS:
-        return _VIEWS[fmt["SEQ"]]
+    item = fmt.get("SEQ") if isinstance(fmt, dict) else None
+    if isinstance(item, str) and item in _VIEWS:
+        return _VIEWS[item]
     return None
 
 
@@ -200,15 +202,16 @@ def _writer(fmt: Any) -> _Write:
 
         return write_str
     arrays = {**_VIEWS, **_INT_LISTS}
-    if isinstance(fmt, dict) and fmt.get("SEQ") in arrays:
+    if isinstance(fmt, dict) and isinstance(fmt.get("SEQ"), str) and fmt["SEQ"] in arrays:
         dtype = arrays[fmt["SEQ"]]
 
         def write_array(parts: list[Any], xs: Any) -> None:
-            a = xs if type(xs) is np.ndarray and xs.dtype == dtype and xs.flags.c_contiguous else None
-            if a is None:
-                a = np.ascontiguousarray(xs, dtype=dtype)
+            # No conversion copy for an array already of the right dtype and layout. A small one
+            # is copied with tobytes (cheaper than a memoryview); a large one goes in as a view,
+            # so that the final join is the only copy of its data.
+            a = np.ascontiguousarray(xs, dtype=dtype)
             parts.append(_U64.pack(a.size))
-            parts.append(a.data.cast("B"))
+            parts.append(a.tobytes() if a.nbytes <= _SMALL_ARRAY_BYTES else a.data.cast("B"))
 
         return write_array
     raise WireError(f"the protocol schema uses a format this client cannot write: {fmt!r}")
