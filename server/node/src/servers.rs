@@ -26,11 +26,13 @@ pub struct ServersArgs {
 }
 
 pub fn exec(args: &ServersArgs) -> Result<()> {
-    let mut config = args.zenoh.config_as("client")?;
-    let connect =
-        if args.zenoh.connect.is_empty() { vec![DEFAULT_LISTEN.to_string()] } else { args.zenoh.connect.clone() };
-    let json = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
-    config.insert_json5("connect/endpoints", &json(&connect)).map_err(|e| anyhow!("connect endpoints: {e}"))?;
+    let mut zenoh = args.zenoh.clone();
+    if zenoh.connect.is_empty() {
+        zenoh.connect.push(DEFAULT_LISTEN.to_string());
+    }
+    let connect = zenoh.connect.clone();
+    let mut config = zenoh.config_as("client")?;
+    // A client listens nowhere; the safe default's loopback listener is for servers.
     config.insert_json5("listen/endpoints", "[]").map_err(|e| anyhow!("listen endpoints: {e}"))?;
     let timeout = Duration::from_secs_f64(args.timeout.clamp(0.1, 60.0));
     let rt = tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting the async runtime")?;
