@@ -92,3 +92,46 @@ def test_servers_behind_nothing_is_an_empty_list_and_the_cli_says_where_it_asked
         [BINARY, "servers", "--connect", endpoint, "--timeout", "0.3"], capture_output=True, text=True
     )
     assert endpoint in out.stdout + out.stderr, out
+
+
+def test_a_rogue_answering_discovery_neither_hides_a_server_nor_is_listed(router: str) -> None:
+    """Anyone can answer a query on quadzen/v1/servers/*: a forged id with no token, an answer
+    for another id's key, and garbage are dropped, and the real server is still listed."""
+    import zenoh
+
+    real = behind(router, "fleet-real")
+    cfg = {
+        "mode": "client",
+        "connect": {"endpoints": [router]},
+        "scouting": {"multicast": {"enabled": False}},
+    }
+    rogue = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+    forged = {
+        "id": "fleet-real",
+        "host": "evil",
+        "threads": 64,
+        "env_limit": 10**9,
+        "envs_in_use": 0,
+        "handles": 0,
+        "protocol_version": quadzen._wire.PROTOCOL_VERSION,
+        "server_version": "9",
+        "build_id": "evil",
+    }
+
+    def answer(query: zenoh.Query) -> None:
+        query.reply(query.key_expr, b"{not json")  # garbage, on the query's wildcard key
+        query.reply(query.key_expr, json.dumps(forged).encode())  # the real id, not its key
+        query.reply("quadzen/v1/servers/ghost", json.dumps({**forged, "id": "ghost"}).encode())  # no token
+
+    queryable = rogue.declare_queryable("quadzen/v1/servers/*", answer)
+    conn = quadzen.connect(router, server_id="fleet-real")
+    try:
+        time.sleep(0.3)
+        listed = quadzen.servers(conn)
+        assert [(s.id, s.host) for s in listed] == [("fleet-real", listed[0].host)], listed
+        assert listed[0].host != "evil" and listed[0].build_id != "evil"
+    finally:
+        conn.close()
+        queryable.undeclare()
+        rogue.close()
+        real.kill()

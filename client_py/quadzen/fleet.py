@@ -13,6 +13,8 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
+import zenoh
+
 from quadzen import _wire
 from quadzen._transport import Connection
 from quadzen.errors import QuadzenError
@@ -76,8 +78,12 @@ def servers(conn: Connection, timeout: float = 2.0) -> list[ServerInfo]:
     found: dict[str, ServerInfo] = {}
     deadline = time.monotonic() + timeout
     while True:
-        for reply in session.get(key, timeout=timeout):
-            if reply.ok is not None and (info := _parse(reply.ok.payload.to_bytes())) is not None:
+        for reply in session.get(key, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE):
+            if reply.ok is None or (info := _parse(reply.ok.payload.to_bytes())) is None:
+                continue
+            # Anyone may answer a query: keep answers for a server whose token is up, on
+            # that id's own key (access control, docs/security.md, stops forged tokens too).
+            if info.id in seen and str(reply.ok.key_expr) == _wire.server_token_key(info.id):
                 found[info.id] = info
         if seen <= found.keys() or time.monotonic() >= deadline:
             break

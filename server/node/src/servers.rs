@@ -9,6 +9,7 @@ use std::time::Duration;
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
 use quadzen_protocol::{PROTOCOL_VERSION, ServerInfo, server_token_key};
+use zenoh::query::ConsolidationMode;
 
 use crate::serve::ZenohArgs;
 use crate::serve::zenoh_args::DEFAULT_LISTEN;
@@ -23,6 +24,14 @@ pub struct ServersArgs {
     /// Print JSON, one object per server.
     #[arg(long)]
     pub json: bool,
+}
+
+/// Whether `info` answers for a server that is up: its id is a token seen, and the answer came
+/// on that id's own key. Anyone on the network can answer a query; this drops answers for ids
+/// with no token, and for other ids than their key's (access control, docs/security.md, is what
+/// keeps a rogue from declaring a token too).
+fn is_own_answer(info: &ServerInfo, key: &str, seen: &[String]) -> bool {
+    key == server_token_key(&info.id) && seen.contains(&info.id)
 }
 
 pub fn exec(args: &ServersArgs) -> Result<()> {
@@ -52,10 +61,16 @@ pub fn exec(args: &ServersArgs) -> Result<()> {
         // until the timeout, for those seen but not yet heard.
         let deadline = tokio::time::Instant::now() + timeout;
         loop {
-            let replies = session.get(&key).timeout(timeout).await.map_err(|e| anyhow!("{key}: {e}"))?;
+            let replies = session
+                .get(&key)
+                .consolidation(ConsolidationMode::None)
+                .timeout(timeout)
+                .await
+                .map_err(|e| anyhow!("{key}: {e}"))?;
             while let Ok(reply) = replies.recv_async().await {
                 if let Ok(sample) = reply.result()
                     && let Ok(info) = serde_json::from_slice::<ServerInfo>(&sample.payload().to_bytes())
+                    && is_own_answer(&info, sample.key_expr().as_str(), &seen)
                 {
                     infos.insert(info.id.clone(), info);
                 }

@@ -169,11 +169,13 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         .await
         .map_err(|e| anyhow!("declaring the discovery queryable {token_key}: {e}"))?;
     {
-        let (server, id, host) = (server.clone(), args.id.clone(), host_name());
+        let (server, id, host, own_key) = (server.clone(), args.id.clone(), host_name(), token_key.clone());
         let threads = args.threads.unwrap_or_else(|| rayon::current_num_threads() as u32);
         tasks.push(tokio::spawn(async move {
             while let Ok(query) = info_queryable.recv_async().await {
-                let _ = query.reply(query.key_expr().clone(), server.info(&id, &host, threads)).await;
+                // On its own key, not the query's (`quadzen/v1/servers/*`): replies of several
+                // servers under one key would be consolidated into one.
+                let _ = query.reply(own_key.as_str(), server.info(&id, &host, threads)).await;
             }
         }));
     }
