@@ -21,8 +21,9 @@ pub const MAX_ZENOH_MESSAGE_BYTES: usize = quadzen_protocol::MAX_REQUEST_BYTES +
 /// Where the Zenoh session listens and connects.
 #[derive(Debug, Clone, Args)]
 pub struct ZenohArgs {
-    /// Endpoint to listen on (repeatable). Default: tcp/127.0.0.1:7447, loopback only; listening
-    /// on other interfaces (e.g. tcp/0.0.0.0:7447) is your explicit choice.
+    /// Endpoint to listen on (repeatable). Default: tcp/127.0.0.1:7447, loopback only, or none
+    /// for a server that connects to a router; listening on other interfaces (e.g.
+    /// tcp/0.0.0.0:7447) is your explicit choice.
     #[arg(long = "listen", value_name = "ENDPOINT")]
     pub listen: Vec<String>,
     /// Endpoint to connect to (repeatable), e.g. a router.
@@ -41,11 +42,15 @@ struct SafeDefault {
     value: String,
 }
 
-fn defaults(mode: &str) -> Vec<SafeDefault> {
+/// The safe defaults of a session in `mode`. A peer that connects somewhere (a server behind a
+/// router) listens nowhere by default: everything reaches it through its connection, and a
+/// second server on the same host would otherwise collide on the default port.
+fn defaults(mode: &str, connecting: bool) -> Vec<SafeDefault> {
     let d = |key: &'static str, value: &str| SafeDefault { key, value: value.to_string() };
+    let listen = if connecting && mode == "peer" { "[]".to_string() } else { format!(r#"["{DEFAULT_LISTEN}"]"#) };
     vec![
         d("mode", &format!(r#""{mode}""#)),
-        d("listen/endpoints", &format!(r#"["{DEFAULT_LISTEN}"]"#)),
+        d("listen/endpoints", &listen),
         d("scouting/multicast/enabled", "false"),
         d("scouting/gossip/enabled", "false"),
         d("transport/link/rx/max_message_size", &MAX_ZENOH_MESSAGE_BYTES.to_string()),
@@ -85,7 +90,9 @@ impl ZenohArgs {
             }
             None => (zenoh::Config::default(), None),
         };
-        for d in defaults(mode) {
+        let connecting =
+            !self.connect.is_empty() || file_keys.as_ref().is_some_and(|v| has_key(v, "connect/endpoints"));
+        for d in defaults(mode, connecting) {
             let set_by_file = file_keys.as_ref().is_some_and(|v| has_key(v, d.key));
             if !set_by_file {
                 config
@@ -202,5 +209,23 @@ mod tests {
         let config = args.config().expect("config");
         std::fs::remove_file(path).expect("clean up");
         assert_eq!(effective(&config).listen, vec!["tcp/127.0.0.1:7449".to_string()]);
+    }
+
+    #[test]
+    fn a_server_that_connects_to_a_router_listens_nowhere_unless_told() {
+        let to_router =
+            |listen: Vec<String>| ZenohArgs { listen, connect: vec!["tcp/10.0.0.1:7447".into()], zenoh_config: None };
+        assert!(effective(&to_router(vec![]).config().expect("config")).listen.is_empty());
+        let told = to_router(vec!["tcp/127.0.0.1:7450".into()]).config().expect("config");
+        assert_eq!(effective(&told).listen, vec!["tcp/127.0.0.1:7450".to_string()]);
+        // A router keeps its loopback default: it is there to be connected to.
+        assert_eq!(
+            effective(&to_router(vec![]).config_as("router").expect("config")).listen,
+            vec![DEFAULT_LISTEN.to_string()]
+        );
+        let (args, path) = args_with_file(r#"{ connect: { endpoints: ["tcp/10.0.0.1:7447"] } }"#);
+        let from_file = args.config().expect("config");
+        std::fs::remove_file(path).expect("clean up");
+        assert!(effective(&from_file).listen.is_empty());
     }
 }
