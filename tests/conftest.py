@@ -107,6 +107,28 @@ def start_server(*extra: str, endpoint: str | None = None, server_id: str | None
             raise
 
 
+@pytest.fixture()
+def router(tmp_path: Path) -> Iterator[str]:
+    """A `quadzen router` on a free loopback port; its endpoint."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    log = (tmp_path / "router.log").open("wb")
+    proc = subprocess.Popen([BINARY, "router", "--listen", endpoint], stdout=log, stderr=log)
+    time.sleep(0.5)
+    try:
+        assert proc.poll() is None, (tmp_path / "router.log").read_text()
+        yield endpoint
+    finally:
+        proc.kill()
+        proc.wait()
+        log.close()
+
+
+def behind(router: str, server_id: str, *extra: str) -> Server:
+    """A server connected to the router; it listens on a loopback port of its own too, where
+    the readiness check reaches it."""
+    return start_server("--connect", router, *extra, server_id=server_id)
+
+
 @pytest.fixture(scope="session")
 def server() -> Iterator[Server]:
     """One server shared by the tests that do not stop it."""

@@ -6,36 +6,13 @@ from __future__ import annotations
 import json
 import subprocess
 import time
-from collections.abc import Iterator
-from pathlib import Path
 
 import numpy as np
-import pytest
 
 import quadzen
 from quadzen.vector import TrackVectorEnv
 
-from conftest import BINARY, Server, free_port, start_server
-
-
-@pytest.fixture()
-def router(tmp_path: Path) -> Iterator[str]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    log = (tmp_path / "router.log").open("wb")
-    proc = subprocess.Popen([BINARY, "router", "--listen", endpoint], stdout=log, stderr=log)
-    time.sleep(0.5)
-    try:
-        assert proc.poll() is None, (tmp_path / "router.log").read_text()
-        yield endpoint
-    finally:
-        proc.kill()
-        proc.wait()
-        log.close()
-
-
-def behind(router: str, server_id: str, *extra: str) -> Server:
-    """A server that listens on a loopback port of its own and connects to the router."""
-    return start_server("--connect", router, *extra, server_id=server_id)
+from conftest import BINARY, behind, free_port
 
 
 def test_the_router_lists_its_servers_with_their_capacity_and_forgets_a_dead_one(router: str) -> None:

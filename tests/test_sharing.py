@@ -121,19 +121,13 @@ def test_a_restarted_server_never_serves_an_old_clients_handle(own_server: Serve
         theirs = TrackEnv("circle", connection=newcomer)
         theirs.reset(seed=0)
         assert theirs._handle.spec.handle != old_handle
-        # The old client's session reconnects to the new process: its replies are refused as
-        # not the server met at hello, and a raw request on the old handle finds nothing.
-        deadline = time.monotonic() + 15
-        while True:
-            try:
-                env.step(np.zeros(4, np.float32))
-            except quadzen.ForeignReply as e:
-                assert "restarted" in str(e)
-                break
-            except quadzen.ServerUnavailable:
-                assert time.monotonic() < deadline, "the old client never reached the new server"
-                continue
-            raise AssertionError("the old client stepped an env on the restarted server")
+        # The old client's env says its server is lost, whether its query found no server or
+        # only the new process, whose replies are refused as not the server met at hello.
+        with pytest.raises(quadzen.ServerLost) as lost:
+            env.step(np.zeros(4, np.float32))
+        assert lost.value.server_id == server_id and lost.value.env_indices == range(1)
+        with pytest.raises(quadzen.ServerLost, match="lost earlier"):
+            env.step(np.zeros(4, np.float32))
         with pytest.raises(quadzen.UnknownHandle):
             newcomer.request("step", _wire.encode_step(old_handle, np.zeros(4, np.float32)))
         theirs.close()

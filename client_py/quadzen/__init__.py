@@ -56,6 +56,7 @@ from quadzen.errors import (
     ServerBuildMismatch,
     ServerBusy,
     ServerError,
+    ServerLost,
     ServerUnavailable,
     UnknownHandle,
     VersionMismatch,
@@ -85,6 +86,7 @@ __all__ = [
     "ServerBusy",
     "ServerError",
     "ServerInfo",
+    "ServerLost",
     "ServerUnavailable",
     "UnknownHandle",
     "VersionMismatch",
@@ -101,14 +103,17 @@ __version__ = "0.1.0"
 def connect(
     endpoint: str = DEFAULT_ENDPOINT,
     *,
-    server_id: str = "local",
+    server_id: str | None = None,
     timeout: float = 10.0,
     spawn: bool = False,
     zenoh_config: ZenohConfig | None = None,
     recordings_dir: str | os.PathLike[str] | None = None,
 ) -> Connection:
     """A connection to the quadzen server at ``endpoint`` (``tcp/host:port``, ``tls/host:port``),
-    to pass as ``connection=`` to ``gymnasium.make``/``make_vec``. ``spawn=True`` starts a local
+    or to the router there with servers behind it, to pass as ``connection=`` to
+    ``gymnasium.make``/``make_vec``. ``server_id`` names the server its envs use by default;
+    ``None`` takes the only one there (``"local"`` among several, or none: then each env names
+    its ``server_id=`` or spreads over ``servers=``). ``spawn=True`` starts a local
     server when none answers on a loopback endpoint. ``zenoh_config`` (a json5 file or a dict;
     see ``quadzen.security``) adds TLS, user/password and any other Zenoh setting.
     ``recordings_dir`` is where that server saves recordings, if it runs on this machine.

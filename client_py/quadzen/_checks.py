@@ -130,20 +130,12 @@ def optional_str(value: object, name: str) -> str | None:
     return value
 
 
-def server_id(value: object, connection_server_id: str | None, name: str = "server_id") -> str | None:
-    """The server id an env talks to. ``None`` means the connection's (or the default when no
-    connection is given). Given with a connection, it must agree with the connection's: an id
-    silently ignored would let a caller believe they reach a server they do not."""
+def server_id(value: object, name: str = "server_id") -> str | None:
+    """The server id an env talks to; ``None`` means the connection's own (or ``"local"`` when
+    no connection is given)."""
     sid = optional_str(value, name)
-    if sid is None:
-        return connection_server_id
-    if not sid:
+    if sid is not None and not sid:
         raise InvalidArgument(f"{name} must not be empty (None means the default)")
-    if connection_server_id is not None and sid != connection_server_id:
-        raise InvalidArgument(
-            f"{name}={sid!r} disagrees with the connection's server id {connection_server_id!r}: "
-            "pass only the connection, or a server_id that matches it"
-        )
     return sid
 
 

@@ -21,13 +21,14 @@ from quadzen._transport import (
     DEFAULT_ENDPOINT,
     DEFAULT_SERVER_ID,
     Connection,
+    Link,
     PendingReply,
     acquire_shared,
     release_shared,
 )
 from quadzen._viewer import server_side_save
 from quadzen.codes import Autoreset, Camera
-from quadzen.errors import InvalidArgument, InvalidArgumentType
+from quadzen.errors import ForeignReply, InvalidArgument, InvalidArgumentType, ServerLost, ServerUnavailable
 
 AUTORESET_CODES = {m.name.lower(): m for m in Autoreset}
 CAMERA_CODES = {m.name.lower(): m for m in Camera}
@@ -71,21 +72,37 @@ def frame_options(width: object, height: object, camera: object) -> tuple[int, i
     return w, h, str(camera)
 
 
-def _free(connection: Connection, handle: int, shared: bool, pid: int) -> bool:
+def _free(connection: Connection, link: Link, handle: int, shared: bool, pid: int, send: bool) -> bool:
     """Closes a handle on the server (from ``close`` or, for an env dropped without one, its
     finalizer); whether the server confirmed. Never from a forked child: the handle is its
-    parent's."""
+    parent's. Not sent for a lost server (it would wait out the timeout on a dead link)."""
     if os.getpid() != pid:
         return False
-    try:
-        connection.request("close", _wire.encode_close(handle))
-        closed = True
-    except Exception:
-        # The server may already be gone; nothing is left to free then.
-        closed = False
+    closed = False
+    if send:
+        try:
+            link.request("close", _wire.encode_close(handle))
+            closed = True
+        except Exception:
+            pass  # the server may already be gone; nothing is left to free then
     if shared:
         release_shared(connection)
     return closed
+
+
+class PendingBatch:
+    """A reset or step sent on a handle: ``wait()`` returns its ``BatchReply``."""
+
+    __slots__ = ("_handle", "_op", "_pending")
+
+    def __init__(self, handle: EnvHandle, op: str, pending: PendingReply) -> None:
+        self._handle, self._op, self._pending = handle, op, pending
+
+    def wait(self) -> _wire.BatchReply:
+        try:
+            return _wire.decode_batch_reply(self._pending.wait())
+        except (ServerUnavailable, ForeignReply) as e:
+            raise self._handle.lost(self._op, e) from e
 
 
 class EnvHandle:
@@ -108,6 +125,7 @@ class EnvHandle:
         view_envs: Sequence[int] = (),
         view_run: str | None = None,
         recording_id: str | None = None,
+        first_env: int = 0,
     ) -> None:
         # Every argument is checked before a connection is acquired: a bad one must neither
         # start an embedded server nor reach the wire encoder.
@@ -121,16 +139,19 @@ class EnvHandle:
         view = _checks.env_indices(view_envs, num_envs if viewer else _checks.U32_MAX + 1, "render_envs")
         text, inline = scenario_source(scenario)
         viewer, self._save_target = server_side_save(viewer)
+        sid = _checks.server_id(server_id)
         if connection is not None:
-            _checks.server_id(server_id, connection.server_id)
             self.connection = connection
         else:
-            sid = _checks.server_id(server_id, None) or DEFAULT_SERVER_ID
             self.connection = acquire_shared(
-                endpoint or DEFAULT_ENDPOINT, sid, timeout, spawn=endpoint is None
+                endpoint or DEFAULT_ENDPOINT, sid or DEFAULT_SERVER_ID, timeout, spawn=endpoint is None
             )
-        shared = connection is None
+        self._shared = shared = connection is None
+        #: Where env 0 of this handle sits in the env it serves (a shard of a vector env).
+        self.first_env = first_env
+        self.num_envs = num_envs
         try:
+            self.link = self.connection.link(sid)
             payload = _wire.encode_make(
                 client_id=self.connection.client_id,
                 scenario=text,
@@ -144,15 +165,16 @@ class EnvHandle:
                 view_run=view_run or "",
                 recording_id=recording_id or "",
             )
-            self.spec = _wire.decode_make_reply(self.connection.request("make", payload))
+            self.spec = _wire.decode_make_reply(self.link.request("make", payload))
         except BaseException:
             if shared:
                 release_shared(self.connection)
             raise
         # An env dropped without close() frees its server envs when it is collected, rather
         # than at the server's lease.
+        self._lost = False
         self._finalizer = weakref.finalize(
-            self, _free, self.connection, self.spec.handle, shared, os.getpid()
+            self, _free, self.connection, self.link, self.spec.handle, shared, os.getpid(), True
         )
         if self.spec.viewer_status:
             warnings.warn(self.spec.viewer_status, stacklevel=3)
@@ -164,28 +186,69 @@ class EnvHandle:
                 stacklevel=3,
             )
         self._viewer = viewer
-        self.num_envs = num_envs
         self.obs_len = self.spec.observation.shape[0]
         self._actions = np.zeros((num_envs, 4), dtype=np.float32)
+
+    @property
+    def server_id(self) -> str:
+        return self.link.server_id
+
+    @property
+    def env_indices(self) -> range:
+        """The envs this handle holds, as indices of the env it serves."""
+        return range(self.first_env, self.first_env + self.num_envs)
 
     def reset(
         self, seeds: Sequence[int] | None = None, mask: npt.ArrayLike | None = None
     ) -> _wire.BatchReply:
+        return self.send_reset(seeds, mask).wait()
+
+    def send_reset(
+        self, seeds: Sequence[int] | None = None, mask: npt.ArrayLike | None = None
+    ) -> PendingBatch:
         checked = None if seeds is None else _checks.seeds(seeds, "seeds")
         payload = _wire.encode_reset(self.spec.handle, checked, mask)
-        return _wire.decode_batch_reply(self.connection.request("reset", payload))
+        return PendingBatch(self, "reset", self._send("reset", payload))
 
     def step(self, actions: npt.ArrayLike) -> _wire.BatchReply:
-        return _wire.decode_batch_reply(self.send_step(actions).wait())
+        return self.send_step(actions).wait()
 
-    def send_step(self, actions: npt.ArrayLike) -> PendingReply:
-        """Checks and sends a step without waiting for its reply (``decode_batch_reply`` of
-        ``.wait()`` is what ``step`` returns)."""
+    def _send(self, op: str, payload: bytes) -> PendingReply:
+        if self._lost:
+            raise self.lost(op, None)
+        return self.link.send(op, payload)
+
+    def lost(self, op: str, cause: BaseException | None) -> ServerLost:
+        """The error for a server that went away holding this handle's envs. The handle is
+        freed here, without a request (the server is gone, or its link is), and the link is
+        dropped, so that a server restarted under the same id can serve a new ``make``."""
+        indices = self.env_indices
+        span = f"env {indices[0]}" if len(indices) == 1 else f"envs {indices[0]}..{indices[-1]}"
+        if self._lost:
+            return ServerLost(
+                f"{op}: the quadzen server `{self.server_id}` was lost earlier, with {span} of this env; "
+                "make a new env",
+                self.server_id,
+                indices,
+            )
+        self._lost = True
+        self._finalizer.detach()
+        _free(self.connection, self.link, self.spec.handle, self._shared, os.getpid(), False)
+        self.connection.forget(self.server_id)
+        return ServerLost(
+            f"{op}: lost the quadzen server `{self.server_id}`, which held {span} of this env: {cause}",
+            self.server_id,
+            indices,
+        )
+
+    def send_step(self, actions: npt.ArrayLike) -> PendingBatch:
+        """Checks and sends a step without waiting for its reply (``.wait()`` returns what
+        ``step`` would)."""
         a = np.asarray(actions)
         fits = a.size == self.num_envs * 4 and (a.ndim == 1 or (a.ndim == 2 and a.shape[1] == 4))
         if fits and a.dtype == np.float32 and a.flags.c_contiguous:
             # The common case, checked cheaply; the server rejects NaN/inf itself.
-            return self.connection.send("step", _wire.encode_step(self.spec.handle, a))
+            return PendingBatch(self, "step", self._send("step", _wire.encode_step(self.spec.handle, a)))
         if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)):
             raise InvalidArgument(
                 f"action shape {a.shape} does not fit {self.num_envs} envs x 4 "
@@ -202,14 +265,19 @@ class EnvHandle:
             _checks.float32_actions(a, self._actions)
         else:
             np.copyto(target, a, casting="unsafe")
-        return self.connection.send("step", _wire.encode_step(self.spec.handle, self._actions))
+        return PendingBatch(
+            self, "step", self._send("step", _wire.encode_step(self.spec.handle, self._actions))
+        )
 
     def render(self, env: int, width: int, height: int, camera: str) -> npt.NDArray[np.uint8]:
         """A height x width x 3 RGB frame of env ``env`` now, drawn by the server; a writable
         array of its own."""
         w, h, camera = frame_options(width, height, camera)
         payload = _wire.encode_render(self.spec.handle, env, w, h, CAMERA_CODES[camera])
-        frame = _wire.decode_render_reply(self.connection.request("render", payload)).rgb
+        try:
+            frame = _wire.decode_render_reply(self._send("render", payload).wait()).rgb
+        except (ServerUnavailable, ForeignReply) as e:
+            raise self.lost("render", e) from e
         # RecordVideo and friends keep frames in lists: each must own its pixels.
         return frame.copy()
 

@@ -139,6 +139,7 @@ def _serve(inp: IO[bytes], out: IO[bytes]) -> None:
         return
     info = {
         "client_id": conn.client_id,
+        "server_id": conn.server_id,
         "hello": conn.hello_bytes.hex(),
         "server_zid": conn.server_zid,
         "recordings_dir": None if conn.recordings_dir is None else str(conn.recordings_dir),

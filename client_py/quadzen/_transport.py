@@ -1,6 +1,6 @@
-"""The only module that knows Zenoh: sessions, queries with timeouts, the client's liveliness
-token, and reaching the embedded server (``_embedded``) or, in a forked child, a relay
-(``_relay``)."""
+"""The client's Zenoh session: opening it (or, in a forked child, a relay, ``_relay``), reaching
+the embedded server (``_embedded``), and its links to servers (``_server_link``, where queries
+and their timeouts live). With ``fleet`` these are the only modules that know Zenoh."""
 
 from __future__ import annotations
 
@@ -13,7 +13,6 @@ import socket
 import threading
 import time
 import uuid
-import warnings
 import weakref
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -23,26 +22,39 @@ import zenoh
 
 from quadzen import _checks, _embedded, _relay, _wire
 from quadzen._embedded import cache_dir, find_server_binary
+from quadzen._server_link import OPERATIONS, PendingReply, RelayLink, ServerLink
 from quadzen.errors import (
-    AccessDenied,
     AuthenticationFailed,
-    ForeignReply,
     InvalidArgument,
     QuadzenError,
     ServerBuildMismatch,
     ServerUnavailable,
-    VersionMismatch,
-    from_code,
 )
 
-__all__ = ["DEFAULT_ENDPOINT", "OPERATIONS", "Connection", "ZenohConfig", "cache_dir", "find_server_binary"]
+__all__ = [
+    "DEFAULT_ENDPOINT",
+    "OPERATIONS",
+    "Connection",
+    "PendingReply",
+    "ZenohConfig",
+    "cache_dir",
+    "find_server_binary",
+]
 
 #: Where envs look for a server; ``$QUADZEN_ENDPOINT`` changes it.
 DEFAULT_ENDPOINT = os.environ.get("QUADZEN_ENDPOINT", "tcp/127.0.0.1:7447")
 DEFAULT_SERVER_ID = "local"
 _SERVER_ID = re.compile(r"[A-Za-z0-9_.-]{1,64}")
-_ZENOH_TIMEOUT = b"Timeout"
-OPERATIONS = ("hello", "make", "reset", "step", "close", "render")
+#: A server reached over a connection: over its own session, or a forked child's relay.
+Link = ServerLink | RelayLink
+
+
+def check_server_id(server_id: str) -> None:
+    if not isinstance(server_id, str) or not _SERVER_ID.fullmatch(server_id) or server_id == "servers":
+        # Key-expression syntax (`*`, `/`) in an id would address other servers' keys.
+        raise InvalidArgument(
+            f"server_id {server_id!r}: expected 1 to 64 of A-Z, a-z, 0-9, `_`, `.`, `-` (and not 'servers')"
+        )
 
 
 ZenohConfig = str | os.PathLike[str] | Mapping[str, Any]
@@ -98,63 +110,31 @@ def _endpoint_accepts(endpoint: str) -> bool:
         return False
 
 
-class PendingReply:
-    """A query sent and not yet answered (``Connection.send``)."""
-
-    __slots__ = ("_conn", "_error", "_op", "_replies", "_result", "_sent")
-
-    def __init__(self, conn: Connection | None, op: str, replies: Any, sent: float) -> None:
-        self._conn, self._op, self._replies, self._sent = conn, op, replies, sent
-        self._result: bytes | None = None
-        self._error: BaseException | None = None
-
-    @classmethod
-    def done(cls, result: bytes) -> PendingReply:
-        p = cls(None, "", None, 0.0)
-        p._result = result
-        return p
-
-    @classmethod
-    def failed(cls, error: BaseException) -> PendingReply:
-        p = cls(None, "", None, 0.0)
-        p._error = error
-        return p
-
-    def wait(self) -> bytes:
-        """The reply bytes, or the server's typed error; waits for them at most the timeout."""
-        if self._conn is not None:
-            conn, self._conn = self._conn, None
-            try:
-                self._result = conn._collect(self._op, self._replies, self._sent)
-            except BaseException as e:
-                self._error = e
-            self._replies = None
-        if self._error is not None:
-            raise self._error
-        assert self._result is not None
-        return self._result
-
-
 class Connection:
-    """A Zenoh session to one quadzen server, shared by every env made through it.
+    """A Zenoh session to a quadzen server, or to a router with several behind it, shared by
+    every env made through it.
 
-    The first server to answer ``hello`` is pinned by its Zenoh id: a reply from any other
-    participant is dropped, and if only such replies come, the request raises
-    ``ForeignReply`` (a restarted server, or someone answering in its place; see
-    ``docs/security.md`` for the access-control rule that keeps others from answering at all).
+    Requests go to a server through its link (``link(server_id)``, made on first use): the
+    first participant to answer ``hello`` there is pinned by its Zenoh id, and replies from any
+    other are dropped (``ForeignReply`` if only such come; ``docs/security.md``). ``request`` and
+    ``send`` use the connection's own server, ``server_id``: the one asked for, or else the only
+    server seen at the endpoint (``"local"`` if several are and it is among them). Behind a
+    router with several servers and none named, ``server_id`` is ``None``, and envs name theirs
+    (``server_id=``) or are spread over several (``servers=``; ``docs/fleet.md``).
 
     With ``spawn`` and a loopback endpoint where nothing listens, it starts the embedded
     server, which every process of the user then shares and which exits by itself once idle
     (``docs/embedded.md``); a server there of another build than the local binary is refused
     (``ServerBuildMismatch``). In a process forked after Zenoh started, the session lives in a
-    relay process (``_relay``), because Zenoh's runtime does not survive ``fork()``.
+    relay process (``_relay``), because Zenoh's runtime does not survive ``fork()``; such a
+    connection reaches its one server only.
 
     A connection cannot be pickled: each process connects itself. ``copy``/``deepcopy`` return
     the connection itself, like a shared file handle.
 
     Args:
-        endpoint: where the server listens, e.g. ``tcp/10.0.0.5:7447`` or ``tls/host:7447``.
-        server_id: the server's ``--id``.
+        endpoint: where the server (or router) listens, e.g. ``tcp/10.0.0.5:7447``.
+        server_id: the server's ``--id``; ``None`` for the one found there (see above).
         timeout: seconds to wait for any reply before raising ``ServerUnavailable``.
         spawn: start a local server when none answers (only for loopback endpoints).
         zenoh_config: a Zenoh json5 file or a dict of nested keys (``quadzen.security`` builds
@@ -168,29 +148,29 @@ class Connection:
         self,
         endpoint: str = DEFAULT_ENDPOINT,
         *,
-        server_id: str = DEFAULT_SERVER_ID,
+        server_id: str | None = DEFAULT_SERVER_ID,
         timeout: float = 10.0,
         spawn: bool = True,
         zenoh_config: ZenohConfig | None = None,
         recordings_dir: str | os.PathLike[str] | None = None,
     ) -> None:
-        if not isinstance(server_id, str) or not _SERVER_ID.fullmatch(server_id) or server_id == "servers":
-            # Key-expression syntax (`*`, `/`) in an id would address other servers' keys.
-            raise InvalidArgument(
-                f"server_id {server_id!r}: expected 1 to 64 of A-Z, a-z, 0-9, `_`, `.`, `-` "
-                "(and not 'servers')"
-            )
+        if server_id is not None:
+            check_server_id(server_id)
+        elif spawn and _is_loopback(endpoint):
+            server_id = DEFAULT_SERVER_ID
         self.endpoint = endpoint
-        self.server_id = server_id
+        self.server_id: str | None = server_id
         self.timeout = _checks.timeout(timeout)
         self.recordings_dir = None if recordings_dir is None else Path(recordings_dir)
         self.server_log: Path | None = None
         self._zenoh_config = zenoh_config
         self._pid = os.getpid()
         self._lock = threading.Lock()
+        self._links_lock = threading.Lock()
+        self._links: dict[str, Link] = {}
+        # Under which (endpoint, server id asked) ``acquire_shared`` keeps this connection.
+        self._shared_key: tuple[str, str | None] | None = None
         self._closed = False
-        self._pinned: str | None = None
-        self._warned_foreign = False
         self._started: _embedded.Started | None = None
         self._relay: _relay.Relay | None = None
         self._finalizer: weakref.finalize[..., Connection]
@@ -200,27 +180,38 @@ class Connection:
         self.client_id = uuid.uuid4().hex
         _relay.mark_zenoh_used()
         self._session = self._open(spawn)
-        self._token = self._session.liveliness().declare_token(
-            _wire.client_token_key(server_id, self.client_id)
-        )
-        self._queriers = {
-            op: self._session.declare_querier(
-                _wire.operation_key(server_id, op),
-                timeout=self.timeout,
-                consolidation=zenoh.ConsolidationMode.NONE,
-                express=True,
-            )
-            for op in OPERATIONS
-        }
         self._finalizer = weakref.finalize(self, Connection._finalize, self._session, self._pid)
-        self.hello_bytes = self._first_hello()
-        self.hello = _wire.decode_hello_reply(self.hello_bytes)
+        try:
+            if self.server_id is None:
+                self.server_id = self._only_server()
+            if self.server_id is not None:
+                self.link(self.server_id)
+        except BaseException:
+            self.close()
+            raise
         if spawn and _is_loopback(endpoint):
             self._refuse_other_build()
             # A server another client here started saves where its record says.
             rec = _embedded.record(endpoint)
             if self.recordings_dir is None and rec is not None:
                 self.recordings_dir = Path(rec.recordings_dir)
+
+    def _only_server(self) -> str | None:
+        """For ``server_id=None``: the one server seen at the endpoint (``"local"`` among
+        several), or ``None`` for several; ``ServerUnavailable`` if none shows within the
+        timeout."""
+        deadline = time.monotonic() + self.timeout
+        while not (seen := _servers_seen(self._session, timeout=min(1.0, self.timeout))):
+            if time.monotonic() >= deadline:
+                raise ServerUnavailable(
+                    f"no quadzen server at {self.endpoint}: the Zenoh session opened, but no server's "
+                    f"liveliness token ({_wire.server_token_key('*')}) showed within {self.timeout:g} s "
+                    "(is a server running there, or connected to the router there?)"
+                )
+            time.sleep(0.1)
+        if len(seen) == 1:
+            return next(iter(seen))
+        return DEFAULT_SERVER_ID if DEFAULT_SERVER_ID in seen else None
 
     def _connect_by_relay(self, spawn: bool) -> None:
         options = {
@@ -236,13 +227,65 @@ class Connection:
         self._finalizer = weakref.finalize(self, relay.close)
         info = relay.info
         self.client_id = str(info["client_id"])
-        self._pinned = info["server_zid"]
-        self.hello_bytes = bytes.fromhex(info["hello"])
-        self.hello = _wire.decode_hello_reply(self.hello_bytes)
+        self.server_id = str(info["server_id"])
+        self._links[self.server_id] = RelayLink(
+            self, self.server_id, info["server_zid"], bytes.fromhex(info["hello"])
+        )
         if info["recordings_dir"] is not None:
             self.recordings_dir = Path(info["recordings_dir"])
         if info["server_log"] is not None:
             self.server_log = Path(info["server_log"])
+
+    # -- links to servers -----------------------------------------------------------------
+
+    def link(self, server_id: str | None = None, zid: str | None = None) -> Link:
+        """The link to the server ``server_id`` (the connection's own by default), saying
+        ``hello`` to it on first use. ``zid``, the server's Zenoh id as discovery saw it, renews
+        a link pinned to another (the server restarted under its id)."""
+        sid = self.server_id if server_id is None else server_id
+        if sid is None:
+            seen = sorted(_servers_seen(self._session, timeout=1.0)) if self._zenoh_session() else []
+            raise InvalidArgument(
+                f"several quadzen servers are behind {self.endpoint} ({', '.join(seen)}) and this "
+                "connection names none: pass server_id= to pick one, or servers= to a vector env to "
+                "spread its envs over them"
+            )
+        with self._links_lock:
+            link = self._links.get(sid)
+            if link is not None and zid is not None and link.zid is not None and link.zid != zid:
+                del self._links[sid]
+                link.undeclare()
+                link = None
+            if link is not None:
+                return link
+            self._check_open()
+            if self._relay is not None:
+                raise QuadzenError(
+                    f"this forked process reaches the server {self.server_id!r} only (through its relay), "
+                    f"not {sid!r}: make envs on other servers in a process of their own that did not fork "
+                    "from one using Zenoh"
+                )
+            check_server_id(sid)
+            link = ServerLink(self, self._session, sid)
+            self._links[sid] = link
+            return link
+
+    def forget(self, server_id: str) -> None:
+        """Drops the link to ``server_id`` (a server lost or restarted): the next use says
+        ``hello`` again, and pins whoever answers then."""
+        with self._links_lock:
+            link = self._links.pop(server_id, None)
+        if link is not None:
+            link.undeclare()
+
+    @property
+    def hello(self) -> _wire.HelloReply:
+        """The ``hello`` reply of the connection's own server."""
+        return self.link().hello
+
+    @property
+    def hello_bytes(self) -> bytes:
+        return self.link().hello_bytes
 
     # -- session and embedded server ------------------------------------------------------
 
@@ -317,7 +360,7 @@ class Connection:
             if self._server_ready(session, wait):
                 return session
             session.close()
-        process, started = _embedded.start(binary, self.endpoint, self.server_id)
+        process, started = _embedded.start(binary, self.endpoint, self.server_id or DEFAULT_SERVER_ID)
         self._started = started
         self.server_log = Path(started.log)
         self.recordings_dir = Path(started.recordings_dir)
@@ -420,8 +463,9 @@ class Connection:
 
     @property
     def server_zid(self) -> str | None:
-        """The Zenoh id of the server pinned at ``hello``."""
-        return self._pinned
+        """The Zenoh id of the connection's own server, pinned at ``hello``."""
+        link = self._links.get(self.server_id) if self.server_id is not None else None
+        return None if link is None else link.zid
 
     @staticmethod
     def _finalize(session: Any, pid: int) -> None:
@@ -442,43 +486,22 @@ class Connection:
 
     # -- requests -------------------------------------------------------------------------
 
-    def _first_hello(self) -> bytes:
-        try:
-            return self.request("hello", _wire.encode_hello())
-        except ServerUnavailable as e:
-            seen = _servers_seen(self._session, timeout=1.0)
-            self.close()
-            if self.server_id in seen:
-                raise AccessDenied(
-                    f"the quadzen server `{self.server_id}` at {self.endpoint} is up (its liveliness "
-                    f"token is visible) but did not answer hello within {self.timeout:g} s: an "
-                    "access-control rule on the server or a router likely denies this client's queries on "
-                    f"{_wire.operation_key(self.server_id, '*')}; check its access_control for your user"
-                ) from None
-            others = f"; servers seen there: {', '.join(sorted(seen))}" if seen else ""
-            raise ServerUnavailable(f"{e}{others}") from None
-        except VersionMismatch as e:
-            self.close()
-            stop = f" {self._how_to_stop()}" if _is_loopback(self.endpoint) else ""
-            raise VersionMismatch(
-                f"the quadzen server at {self.endpoint} speaks another protocol version than this client "
-                f"(v{_wire.PROTOCOL_VERSION}): {e}.{stop}"
-            ) from None
-        except BaseException:
-            self.close()
-            raise
-
     def server_hello(self) -> _wire.HelloReply:
         """The server's versions, capabilities, scenarios and live env counts."""
         return _wire.decode_hello_reply(self.request("hello", _wire.encode_hello()))
 
     def request(self, op: str, payload: bytes) -> bytes:
-        """One query; returns the reply bytes of the pinned server, or raises its typed error."""
+        """One query to the connection's own server; its reply bytes, or its typed error."""
         return self.send(op, payload).wait()
 
     def send(self, op: str, payload: bytes) -> PendingReply:
-        """Sends one query without waiting for its reply: ``.wait()`` on the result returns what
-        ``request`` would. Through a relay (a forked child) the query completes here."""
+        """Sends one query to the connection's own server without waiting: ``.wait()`` on the
+        result returns what ``request`` would. Through a relay (a forked child) the query
+        completes here."""
+        self._check_open()
+        return self.link().send(op, payload)
+
+    def _check_open(self) -> None:
         if self._closed:
             raise QuadzenError("this connection is closed")
         if os.getpid() != self._pid:
@@ -486,79 +509,15 @@ class Connection:
                 "this connection was opened by the parent of this forked process and cannot be used here; "
                 "make the env in this process instead (quadzen connects forked processes by themselves)"
             )
+
+    def _check_request(self, op: str, payload: bytes) -> None:
+        """What every query is checked for before it is sent, on any link."""
+        self._check_open()
         if len(payload) > _wire.MAX_REQUEST_BYTES:
             raise InvalidArgument(
                 f"{op} request of {len(payload)} bytes exceeds the protocol's limit of "
                 f"{_wire.MAX_REQUEST_BYTES} bytes (an inline scenario or overrides too large?)"
             )
-        if self._relay is not None:
-            try:
-                return PendingReply.done(self._relay.request(op, payload))
-            except QuadzenError as e:
-                return PendingReply.failed(e)
-        return PendingReply(self, op, self._queriers[op].get(payload=payload), time.monotonic())
-
-    def _collect(self, op: str, replies: Any, sent: float) -> bytes:
-        """The reply bytes of the pinned server among ``replies``, or its typed error."""
-        foreign: set[str] = set()
-        result: bytes | None = None
-        error: Exception | None = None
-        for reply in replies:
-            err = reply.err
-            if err is not None and bytes(err.payload.to_bytes()) == _ZENOH_TIMEOUT:
-                # Zenoh's own reply when the query timed out (its replier id is not the
-                # server's answer); no ErrorReply encodes to these 7 bytes.
-                continue
-            rid = reply.replier_id
-            zid = None if rid is None else str(rid.zid)
-            if zid is None:
-                continue
-            if self._pinned is None and op == "hello":
-                self._pinned = zid
-            if zid != self._pinned:
-                foreign.add(zid)
-                continue
-            if result is not None or error is not None:
-                continue
-            ok = reply.ok
-            if ok is not None:
-                result = bytes(ok.payload.to_bytes())
-                continue
-            raw = err.payload.to_bytes() if err is not None else b""
-            try:
-                decoded = _wire.decode_error_reply(raw)
-                error = from_code(decoded.code, decoded.message)
-            except _wire.WireError:
-                error = QuadzenError(f"{op}: undecodable error reply from the server: {raw[:200]!r}")
-        if foreign and (result is not None or error is not None) and not self._warned_foreign:
-            self._warned_foreign = True
-            warnings.warn(
-                f"{op}: dropped replies from Zenoh participant(s) {sorted(foreign)} answering for the "
-                f"quadzen server `{self.server_id}` (pinned {self._pinned}); see docs/security.md",
-                stacklevel=3,
-            )
-        if result is not None:
-            return result
-        if error is not None:
-            raise error
-        if foreign:
-            raise ForeignReply(
-                f"{op}: only Zenoh participant(s) {sorted(foreign)} replied, not the server "
-                f"`{self.server_id}` "
-                f"({self._pinned}) met at hello: it restarted (open a new connection), or someone else "
-                "answers on its keys (docs/security.md)"
-            )
-        waited = time.monotonic() - sent
-        if waited < 0.5 * self.timeout:
-            # Zenoh ended the query early: nothing was there to route it to.
-            raise ServerUnavailable(
-                f"{op}: the quadzen server `{self.server_id}` at {self.endpoint} is gone: the query found no "
-                f"server to route to after {waited:.2f} s (it stopped, or the connection to it was lost)"
-            )
-        raise ServerUnavailable(
-            f"{op}: no reply from the quadzen server `{self.server_id}` at {self.endpoint} within "
-            f"{self.timeout:g} s (is it running, and reachable?)"
-        )
 
 
 def _servers_seen(session: Any, timeout: float) -> set[str]:
@@ -580,14 +539,14 @@ def _is_loopback(endpoint: str) -> bool:
     return host in ("127.0.0.1", "localhost", "::1") or host.startswith("127.")
 
 
-_shared: dict[tuple[str, str], tuple[Connection, int]] = {}
+_shared: dict[tuple[str, str | None], tuple[Connection, int]] = {}
 _shared_lock = threading.Lock()
 #: Connections a forked child inherited: kept, never closed nor dropped there (dropping one
 #: would reach into a Zenoh runtime the child does not have).
 _inherited: list[Connection] = []
 
 
-def acquire_shared(endpoint: str, server_id: str, timeout: float, spawn: bool) -> Connection:
+def acquire_shared(endpoint: str, server_id: str | None, timeout: float, spawn: bool) -> Connection:
     """One connection per (endpoint, server id) in this process, shared by the envs made
     without an explicit connection. Pair with ``release_shared``; the last release closes it."""
     key = (endpoint, server_id)
@@ -598,16 +557,20 @@ def acquire_shared(endpoint: str, server_id: str, timeout: float, spawn: bool) -
             conn, users = None, 0
         if conn is None or conn._closed:
             conn, users = Connection(endpoint, server_id=server_id, timeout=timeout, spawn=spawn), 0
+            conn._shared_key = key
         _shared[key] = (conn, users + 1)
         return conn
 
 
 def release_shared(conn: Connection) -> None:
-    key = (conn.endpoint, conn.server_id)
+    key = conn._shared_key
+    if key is None:
+        return
     with _shared_lock:
-        held, users = _shared.get(key, (None, 0))
-        if held is not conn:
+        entry = _shared.get(key)
+        if entry is None or entry[0] is not conn:
             return
+        users = entry[1]
         if users <= 1:
             del _shared[key]
             conn.close()

@@ -23,6 +23,18 @@ class AccessDenied(ServerUnavailable):
     access-control rule on the server (or a router) denies this client's queries."""
 
 
+class ServerLost(ServerUnavailable):
+    """A server went away while it held envs of an env (killed, restarted, or its link down
+    past the timeout). ``server_id`` names it and ``env_indices`` the envs it held, as indices
+    of the (vector) env. Those envs are gone; on a vector env spread over several servers the
+    other servers' envs are closed too, and the env takes no further calls."""
+
+    def __init__(self, message: str, server_id: str = "", env_indices: range = range(0)) -> None:
+        super().__init__(message)
+        self.server_id = server_id
+        self.env_indices = env_indices
+
+
 class ForeignReply(QuadzenError):
     """A reply came from a Zenoh participant other than the server met at ``hello``: a
     restarted server (reconnect) or someone answering in its place."""

@@ -33,6 +33,8 @@ class ServerInfo:
     protocol_version: int
     server_version: str
     build_id: str
+    #: The Zenoh id of the participant that answered (not part of its answer).
+    zid: str = ""
 
     @property
     def usable(self) -> bool:
@@ -44,14 +46,14 @@ class ServerInfo:
         return max(0, self.env_limit - self.envs_in_use)
 
 
-_FIELDS = tuple(f.name for f in dataclasses.fields(ServerInfo))
+_FIELDS = tuple(f.name for f in dataclasses.fields(ServerInfo) if f.name != "zid")
 
 
-def _parse(payload: bytes) -> ServerInfo | None:
+def _parse(payload: bytes, zid: str) -> ServerInfo | None:
     """A discovery answer, or None if it is not one (anything on the network may answer)."""
     try:
         d: Any = json.loads(payload)
-        info = ServerInfo(**{k: d[k] for k in _FIELDS})
+        info = ServerInfo(**{k: d[k] for k in _FIELDS}, zid=zid)
     except (ValueError, KeyError, TypeError):
         return None
     ints = (info.threads, info.env_limit, info.envs_in_use, info.handles, info.protocol_version)
@@ -79,7 +81,9 @@ def servers(conn: Connection, timeout: float = 2.0) -> list[ServerInfo]:
     deadline = time.monotonic() + timeout
     while True:
         for reply in session.get(key, timeout=timeout, consolidation=zenoh.ConsolidationMode.NONE):
-            if reply.ok is None or (info := _parse(reply.ok.payload.to_bytes())) is None:
+            rid = reply.replier_id
+            zid = "" if rid is None else str(rid.zid)
+            if reply.ok is None or (info := _parse(reply.ok.payload.to_bytes(), zid)) is None:
                 continue
             # Anyone may answer a query: keep answers for a server whose token is up, on
             # that id's own key (access control, docs/security.md, stops forged tokens too).

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -12,12 +13,14 @@ import numpy.typing as npt
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from quadzen import _checks, _wire
-from quadzen._handle import EnvHandle, frame_options
-from quadzen._transport import Connection, PendingReply
+from quadzen import _checks, _placement, _wire
+from quadzen._handle import EnvHandle, PendingBatch, frame_options
+from quadzen._shards import PendingGather, ShardedHandle
+from quadzen._transport import DEFAULT_ENDPOINT, Connection, acquire_shared, release_shared
 from quadzen._viewer import viewer_sink
 from quadzen.env import RENDER_MODES, ServerBacked, box_from_spec, render_mode_checked
-from quadzen.errors import QuadzenError
+from quadzen.errors import InvalidArgument, QuadzenError
+from quadzen.fleet import servers as list_servers
 
 StepReturn = tuple[
     npt.NDArray[np.float32],
@@ -69,12 +72,23 @@ class TrackVectorEnv(
     ``render_mode="rgb_array"``: ``render()`` returns a tuple of frames, one per env in
     ``render_envs`` (``width``, ``height``, ``camera`` as for the single env).
 
+    ``servers=`` spreads the envs over several servers behind the connection's router
+    (``docs/fleet.md``): ``"all"`` usable servers, a number of them (the freest), or a list of
+    ids, each taking envs in proportion to its free worker threads, in runs of consecutive
+    indices (``placement``). Env i is seeded ``seed + i`` wherever it runs, so results are
+    bit-identical to one server's. Every request goes to all servers at once and the replies
+    are gathered in env order (into arrays of their own, read-only too). A server lost mid-run
+    raises ``ServerLost`` naming it and its envs, and closes the env. Viewing shows envs of the
+    first server only.
+
     The vector env cannot be copied or pickled (``TypeError``); one dropped without
     ``close()`` frees its server envs when it is garbage-collected.
     """
 
     # A step sent by step_async and not yet collected by step_wait.
-    _pending: PendingReply | None = None
+    _pending: PendingBatch | PendingGather | None = None
+    # The connection this env acquired for servers= without connection=, released at close.
+    _acquired: Connection | None = None
 
     def __init__(
         self,
@@ -97,26 +111,37 @@ class TrackVectorEnv(
         width: int = 480,
         height: int = 480,
         camera: str = "chase",
+        servers: _placement.ServersArg | None = None,
     ) -> None:
         mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         render_mode = render_mode_checked(render_mode)
         self._frame = frame_options(width, height, camera)
-        self._handle = EnvHandle(
-            num_envs=num_envs,
+        make = functools.partial(
+            EnvHandle,
             scenario=scenario,
             overrides=overrides,
             action_mode=action_mode,
-            seed=seed,
             autoreset=_MODES[mode],
-            connection=connection,
             endpoint=endpoint,
-            server_id=server_id,
             timeout=timeout,
-            viewer=viewer_sink("human" if render_mode == "human" else None, rerun),
-            view_envs=render_envs,
             view_run=view_run,
             recording_id=recording_id,
         )
+        viewer = viewer_sink("human" if render_mode == "human" else None, rerun)
+        self._handle: EnvHandle | ShardedHandle
+        if servers is None:
+            self._handle = make(
+                num_envs=num_envs,
+                seed=seed,
+                connection=connection,
+                server_id=server_id,
+                viewer=viewer,
+                view_envs=render_envs,
+            )
+        else:
+            self._handle = self._sharded(
+                make, servers, num_envs, seed, connection, endpoint, server_id, timeout, viewer, render_envs
+            )
         spec = self._handle.spec
         self.num_envs = num_envs
         self.single_observation_space = box_from_spec(spec.observation)
@@ -137,6 +162,60 @@ class TrackVectorEnv(
         self.render_mode = render_mode
         self.render_envs = list(render_envs)
         self._all = np.ones(num_envs, dtype=bool)
+
+    def _sharded(
+        self,
+        make: functools.partial[EnvHandle],
+        servers: _placement.ServersArg,
+        num_envs: int,
+        seed: int | None,
+        connection: Connection | None,
+        endpoint: str | None,
+        server_id: str | None,
+        timeout: float,
+        viewer: str,
+        render_envs: Sequence[int],
+    ) -> ShardedHandle:
+        if server_id is not None:
+            raise InvalidArgument(
+                f"server_id={server_id!r} and servers={servers!r}: pass one (server_id for one server)"
+            )
+        num_envs = _checks.num_envs(num_envs)
+        timeout = _checks.timeout(timeout)
+        conn = connection
+        if conn is None:
+            conn = self._acquired = acquire_shared(endpoint or DEFAULT_ENDPOINT, None, timeout, spawn=False)
+        try:
+            found = list_servers(conn, timeout)
+            placement = _placement.choose(found, servers, num_envs, conn.endpoint)
+            zids = {s.id: s.zid for s in found}
+            for sid, _ in placement:
+                # A link pinned to a server since restarted under its id is renewed here.
+                conn.link(sid, zids[sid] or None)
+            view = _checks.env_indices(
+                render_envs, num_envs if viewer else _checks.U32_MAX + 1, "render_envs"
+            )
+            return ShardedHandle(
+                placement,
+                seed=seed,
+                view_envs=view,
+                viewer=viewer,
+                make=functools.partial(make, connection=conn),
+            )
+        except BaseException:
+            self._release()
+            raise
+
+    def _release(self) -> None:
+        if self._acquired is not None:
+            conn, self._acquired = self._acquired, None
+            release_shared(conn)
+
+    @property
+    def placement(self) -> list[tuple[str, range]]:
+        """Which server holds which envs: (server id, env indices), in env order."""
+        h = self._handle
+        return h.placement if isinstance(h, ShardedHandle) else [(h.server_id, h.env_indices)]
 
     def render(self) -> tuple[npt.NDArray[np.uint8], ...] | None:
         """With ``render_mode="rgb_array"``, one frame per env of ``render_envs``."""
@@ -193,7 +272,7 @@ class TrackVectorEnv(
         if self._pending is None:
             raise QuadzenError("step_wait() without a step_async() before it")
         pending, self._pending = self._pending, None
-        return self._result(_wire.decode_batch_reply(pending.wait()))
+        return self._result(pending.wait())
 
     def _idle(self, call: str) -> None:
         if self._pending is not None:
@@ -215,3 +294,4 @@ class TrackVectorEnv(
             with contextlib.suppress(QuadzenError):
                 pending.wait()
         self._handle.close()
+        self._release()

@@ -72,6 +72,15 @@ class FakeConnection:
         self.client_id = "fake-client"
         self.recordings_dir = None
         self.requests: list[tuple[str, bytes]] = []
+        self.linked: list[str | None] = []
+
+    def link(self, server_id: str | None = None) -> FakeConnection:
+        """The fake is its own link to whichever server is asked for."""
+        self.linked.append(server_id)
+        return self
+
+    def forget(self, server_id: str) -> None:
+        pass
 
     def request(self, op: str, payload: bytes) -> bytes:
         self.requests.append((op, payload))
@@ -336,20 +345,16 @@ def test_server_id_defaults_to_none() -> None:
         assert inspect.signature(init).parameters["server_id"].default is None
 
 
-def test_a_server_id_that_disagrees_with_the_connection_is_refused() -> None:
+def test_a_server_id_with_a_connection_picks_that_server_of_the_connection() -> None:
     fake = FakeConnection(server_id="lab")
-    with pytest.raises(
-        InvalidArgument, match=r"^server_id='local' disagrees with the connection's server id 'lab'"
-    ):
-        track_env(fake, server_id="local")
-    with pytest.raises(InvalidArgument, match=r"^server_id='other' disagrees"):
-        vector_env(fake, server_id="other")
     with pytest.raises(InvalidArgumentType, match=r"^server_id must be a str or None"):
         track_env(fake, server_id=3)
-    assert fake.requests == []
-    # Agreeing, or left to the connection, is fine.
-    track_env(fake, server_id="lab").close()
-    track_env(fake).close()
+    with pytest.raises(InvalidArgument, match=r"^server_id must not be empty"):
+        vector_env(fake, server_id="")
+    assert fake.requests == [] and fake.linked == []
+    track_env(fake, server_id="other").close()
+    vector_env(fake).close()
+    assert fake.linked == ["other", None]
     assert fake.ops() == ["make", "close", "make", "close"]
 
 

@@ -1,0 +1,237 @@
+"""One server reached over a connection's Zenoh session (``Connection.link``): a querier per
+operation, this client's presence token under the server's id, and the server's Zenoh id,
+pinned at ``hello``. A connection to a router holds one link per server it uses."""
+
+from __future__ import annotations
+
+import contextlib
+import time
+import warnings
+from typing import TYPE_CHECKING, Any, Protocol
+
+import zenoh
+
+from quadzen import _wire
+from quadzen.errors import (
+    AccessDenied,
+    ForeignReply,
+    QuadzenError,
+    ServerUnavailable,
+    VersionMismatch,
+    from_code,
+)
+
+if TYPE_CHECKING:
+    from quadzen._transport import Connection
+
+_ZENOH_TIMEOUT = b"Timeout"
+OPERATIONS = ("hello", "make", "reset", "step", "close", "render")
+
+
+class _Collector(Protocol):
+    def _collect(self, op: str, replies: Any, sent: float) -> bytes: ...
+
+
+class PendingReply:
+    """A query sent and not yet answered (``ServerLink.send``)."""
+
+    __slots__ = ("_error", "_link", "_op", "_replies", "_result", "_sent")
+
+    def __init__(self, link: _Collector | None, op: str, replies: Any, sent: float) -> None:
+        self._link, self._op, self._replies, self._sent = link, op, replies, sent
+        self._result: bytes | None = None
+        self._error: BaseException | None = None
+
+    @classmethod
+    def done(cls, result: bytes) -> PendingReply:
+        p = cls(None, "", None, 0.0)
+        p._result = result
+        return p
+
+    @classmethod
+    def failed(cls, error: BaseException) -> PendingReply:
+        p = cls(None, "", None, 0.0)
+        p._error = error
+        return p
+
+    def wait(self) -> bytes:
+        """The reply bytes, or the server's typed error; waits for them at most the timeout."""
+        if self._link is not None:
+            link, self._link = self._link, None
+            try:
+                self._result = link._collect(self._op, self._replies, self._sent)
+            except BaseException as e:
+                self._error = e
+            self._replies = None
+        if self._error is not None:
+            raise self._error
+        assert self._result is not None
+        return self._result
+
+
+class ServerLink:
+    """Queries to the server ``server_id`` over ``conn``'s session.
+
+    The first participant to answer ``hello`` is pinned by its Zenoh id: a reply from any other
+    is dropped, and if only such replies come, the request raises ``ForeignReply`` (a restarted
+    server, or someone answering in its place; ``docs/security.md``). The presence token lets
+    the server free this client's envs when the session ends, whichever router it came through.
+    """
+
+    def __init__(self, conn: Connection, session: Any, server_id: str) -> None:
+        self.conn = conn
+        self.server_id = server_id
+        self._pinned: str | None = None
+        self._warned_foreign = False
+        self._token = session.liveliness().declare_token(_wire.client_token_key(server_id, conn.client_id))
+        self._queriers = {
+            op: session.declare_querier(
+                _wire.operation_key(server_id, op),
+                timeout=conn.timeout,
+                consolidation=zenoh.ConsolidationMode.NONE,
+                express=True,
+            )
+            for op in OPERATIONS
+        }
+        try:
+            self.hello_bytes = self._first_hello(session)
+        except BaseException:
+            self.undeclare()
+            raise
+        self.hello = _wire.decode_hello_reply(self.hello_bytes)
+
+    @property
+    def zid(self) -> str | None:
+        """The Zenoh id of the server pinned at ``hello``."""
+        return self._pinned
+
+    def undeclare(self) -> None:
+        """Withdraws the presence token and the queriers: the server frees this client's envs."""
+        # The session may be closed already, which undeclared them all.
+        for declared in (*self._queriers.values(), self._token):
+            with contextlib.suppress(Exception):
+                declared.undeclare()
+
+    def _first_hello(self, session: Any) -> bytes:
+        from quadzen._transport import _is_loopback, _servers_seen
+
+        conn = self.conn
+        try:
+            return self.request("hello", _wire.encode_hello())
+        except ServerUnavailable as e:
+            seen = _servers_seen(session, timeout=1.0)
+            if self.server_id in seen:
+                raise AccessDenied(
+                    f"the quadzen server `{self.server_id}` at {conn.endpoint} is up (its liveliness "
+                    f"token is visible) but did not answer hello within {conn.timeout:g} s: an "
+                    "access-control rule on the server or a router likely denies this client's queries on "
+                    f"{_wire.operation_key(self.server_id, '*')}; check its access_control for your user"
+                ) from None
+            others = f"; servers seen there: {', '.join(sorted(seen))}" if seen else ""
+            raise ServerUnavailable(f"{e}{others}") from None
+        except VersionMismatch as e:
+            stop = f" {conn._how_to_stop()}" if _is_loopback(conn.endpoint) else ""
+            raise VersionMismatch(
+                f"the quadzen server `{self.server_id}` at {conn.endpoint} speaks another protocol version "
+                f"than this client (v{_wire.PROTOCOL_VERSION}): {e}.{stop}"
+            ) from None
+
+    def request(self, op: str, payload: bytes) -> bytes:
+        """One query; returns the reply bytes of the pinned server, or raises its typed error."""
+        return self.send(op, payload).wait()
+
+    def send(self, op: str, payload: bytes) -> PendingReply:
+        """Sends one query without waiting for its reply: ``.wait()`` on the result returns what
+        ``request`` would."""
+        self.conn._check_request(op, payload)
+        return PendingReply(self, op, self._queriers[op].get(payload=payload), time.monotonic())
+
+    def _collect(self, op: str, replies: Any, sent: float) -> bytes:
+        """The reply bytes of the pinned server among ``replies``, or its typed error."""
+        foreign: set[str] = set()
+        result: bytes | None = None
+        error: Exception | None = None
+        for reply in replies:
+            err = reply.err
+            if err is not None and bytes(err.payload.to_bytes()) == _ZENOH_TIMEOUT:
+                # Zenoh's own reply when the query timed out (its replier id is not the
+                # server's answer); no ErrorReply encodes to these 7 bytes.
+                continue
+            rid = reply.replier_id
+            zid = None if rid is None else str(rid.zid)
+            if zid is None:
+                continue
+            if self._pinned is None and op == "hello":
+                self._pinned = zid
+            if zid != self._pinned:
+                foreign.add(zid)
+                continue
+            if result is not None or error is not None:
+                continue
+            ok = reply.ok
+            if ok is not None:
+                result = bytes(ok.payload.to_bytes())
+                continue
+            raw = err.payload.to_bytes() if err is not None else b""
+            try:
+                decoded = _wire.decode_error_reply(raw)
+                error = from_code(decoded.code, decoded.message)
+            except _wire.WireError:
+                error = QuadzenError(f"{op}: undecodable error reply from the server: {raw[:200]!r}")
+        if foreign and (result is not None or error is not None) and not self._warned_foreign:
+            self._warned_foreign = True
+            warnings.warn(
+                f"{op}: dropped replies from Zenoh participant(s) {sorted(foreign)} answering for the "
+                f"quadzen server `{self.server_id}` (pinned {self._pinned}); see docs/security.md",
+                stacklevel=3,
+            )
+        if result is not None:
+            return result
+        if error is not None:
+            raise error
+        if foreign:
+            raise ForeignReply(
+                f"{op}: only Zenoh participant(s) {sorted(foreign)} replied, not the server "
+                f"`{self.server_id}` "
+                f"({self._pinned}) met at hello: it restarted (open a new connection), or someone else "
+                "answers on its keys (docs/security.md)"
+            )
+        waited = time.monotonic() - sent
+        endpoint, timeout = self.conn.endpoint, self.conn.timeout
+        if waited < 0.5 * timeout:
+            # Zenoh ended the query early: nothing was there to route it to.
+            raise ServerUnavailable(
+                f"{op}: the quadzen server `{self.server_id}` at {endpoint} is gone: the query found no "
+                f"server to route to after {waited:.2f} s (it stopped, or the connection to it was lost)"
+            )
+        raise ServerUnavailable(
+            f"{op}: no reply from the quadzen server `{self.server_id}` at {endpoint} within "
+            f"{timeout:g} s (is it running, and reachable?)"
+        )
+
+
+class RelayLink:
+    """A forked child's one server, reached through its relay (``_relay``): each query
+    completes as it is sent."""
+
+    def __init__(self, conn: Connection, server_id: str, zid: str | None, hello_bytes: bytes) -> None:
+        self.conn = conn
+        self.server_id = server_id
+        self.zid = zid
+        self.hello_bytes = hello_bytes
+        self.hello = _wire.decode_hello_reply(hello_bytes)
+
+    def undeclare(self) -> None:
+        pass
+
+    def request(self, op: str, payload: bytes) -> bytes:
+        return self.send(op, payload).wait()
+
+    def send(self, op: str, payload: bytes) -> PendingReply:
+        self.conn._check_request(op, payload)
+        relay = self.conn._relay
+        assert relay is not None
+        try:
+            return PendingReply.done(relay.request(op, payload))
+        except QuadzenError as e:
+            return PendingReply.failed(e)
