@@ -10,6 +10,7 @@ import time
 from collections.abc import Iterator
 from typing import Any
 
+import gymnasium
 import numpy as np
 import numpy.typing as npt
 import pytest
@@ -106,7 +107,16 @@ def test_envs_go_in_proportion_to_free_threads_and_servers_picks_which(
     router, _ = fleet
     conn = quadzen.connect(router)
     try:
-        envs = TrackVectorEnv(8, "hover", connection=conn, servers="all")
+        # As a user makes it: gymnasium passes servers= through to the vector env.
+        envs = gymnasium.make_vec(
+            "quadzen/Track-v0",
+            num_envs=8,
+            vectorization_mode="vector_entry_point",
+            scenario="hover",
+            connection=conn,
+            servers="all",
+        ).unwrapped
+        assert isinstance(envs, TrackVectorEnv)
         assert [(s, len(r)) for s, r in envs.placement] == [("shard-a", 2), ("shard-b", 6)]
         listed = {s.id: s.envs_in_use for s in quadzen.servers(conn)}
         assert listed == {"shard-a": 2, "shard-b": 6}
