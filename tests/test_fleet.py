@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -112,3 +113,31 @@ def test_a_rogue_answering_discovery_neither_hides_a_server_nor_is_listed(router
         queryable.undeclare()
         rogue.close()
         real.kill()
+
+
+def test_a_router_per_site_joins_two_sites_into_one_fleet(router: str, tmp_path: Path) -> None:
+    """Site B's router connects to site A's: a client at site A shards onto both sites."""
+    site_b = f"tcp/127.0.0.1:{free_port()}"
+    log = (tmp_path / "router-b.log").open("wb")
+    second = subprocess.Popen(
+        [BINARY, "router", "--listen", site_b, "--connect", router], stdout=log, stderr=log
+    )
+    a, b = behind(router, "site-a"), behind(site_b, "site-b")
+    conn = quadzen.connect(router)
+    try:
+        deadline = time.monotonic() + 10
+        while {s.id for s in quadzen.servers(conn)} != {"site-a", "site-b"}:
+            assert time.monotonic() < deadline, "site B's server is not seen from site A"
+            time.sleep(0.1)
+        envs = TrackVectorEnv(4, "hover", connection=conn, servers="all")
+        assert [s for s, _ in envs.placement] == ["site-a", "site-b"]
+        envs.reset(seed=0)
+        assert np.isfinite(envs.step(np.zeros((4, 4), np.float32))[0]).all()
+        envs.close()
+    finally:
+        conn.close()
+        a.kill()
+        b.kill()
+        second.kill()
+        second.wait()
+        log.close()
