@@ -200,7 +200,10 @@ def test_a_server_of_another_protocol_is_listed_but_never_sharded_onto(
         envs = TrackVectorEnv(6, "hover", connection=conn, servers="all")
         assert {s for s, _ in envs.placement} == {"shard-a", "shard-b"}
         envs.close()
-        with pytest.raises(quadzen.InvalidArgument, match=r"'shard-old' speaks protocol v4, this client v5"):
+        v = _wire.PROTOCOL_VERSION
+        with pytest.raises(
+            quadzen.InvalidArgument, match=rf"'shard-old' speaks protocol v{v - 1}, this client v{v}"
+        ):
             TrackVectorEnv(6, "hover", connection=conn, servers=["shard-a", "shard-old"])
     finally:
         conn.close()
