@@ -235,8 +235,9 @@ class EnvHandle:
         self._finalizer.detach()
         _free(self.connection, self.link, self.spec.handle, self._shared, os.getpid(), False)
         self.connection.forget(self.server_id)
+        why = str(cause).removeprefix(f"{op}: ")
         return ServerLost(
-            f"{op}: lost the quadzen server `{self.server_id}`, which held {span} of this env: {cause}",
+            f"{op}: lost the quadzen server `{self.server_id}`, which held {span} of this env: {why}",
             self.server_id,
             indices,
         )
