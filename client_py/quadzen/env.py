@@ -153,7 +153,8 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
       repository's build) if none answers; it stops when the last env using it closes.
     - ``connection``: a ``quadzen.connect(...)`` connection to share.
     - ``server_id``: the server's ``--id``; ``None`` means the connection's, or ``"local"``
-      without one. Given with ``connection``, it must match the connection's.
+      without one. Given with ``connection``, it picks that server behind the connection's
+      endpoint (a router may have several; ``docs/fleet.md``).
     - ``timeout``: seconds before a silent server raises ``ServerUnavailable``.
     - ``render_mode="human"``: the server streams the flight to a rerun viewer on this machine,
       started if none is running (rerun-sdk 0.36.3 ships it). ``rerun="save=flight.rrd"``
