@@ -16,8 +16,11 @@ fn best(v: Vec<Duration>) -> Duration {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let default = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/circle.toml");
-    let path = std::env::args().nth(1).unwrap_or_else(|| default.into());
+    // CARGO_MANIFEST_DIR at run time: a binary built from another checkout sharing the
+    // target dir would otherwise read that checkout's files.
+    let dir = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into());
+    let default = format!("{dir}/../../scenarios/circle.toml");
+    let path = std::env::args().nth(1).unwrap_or(default);
     let scenario = Scenario::from_toml(&std::fs::read_to_string(&path)?, &path)?;
     let mut config = IdentifyConfig::new(scenario);
     config.tol = 0.0; // exactly max_iter iterations

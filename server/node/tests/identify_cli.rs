@@ -113,8 +113,12 @@ fn a_short_run_writes_a_fragment_fly_accepts_and_a_rerun_resumes() {
 
     // The fragment replaces circle.toml's [controller] table, and `fly` flies it.
     let fragment = std::fs::read_to_string(&out).expect("fragment written");
-    let circle = std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/circle.toml"))
-        .expect("circle.toml");
+    // CARGO_MANIFEST_DIR at run time, not the compiled-in one of whichever checkout built this.
+    let circle = std::fs::read_to_string(
+        PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()))
+            .join("../../scenarios/circle.toml"),
+    )
+    .expect("circle.toml");
     let (head, tail) = circle.split_once("[controller]").expect("circle.toml has a [controller] table");
     let rest = tail.split_once("\n[").map_or(String::new(), |(_, r)| format!("[{r}"));
     let scenario = dir.join("circle_identified.toml");

@@ -7,7 +7,10 @@ use quadzen_sim::scenario::ControllerVariant;
 use quadzen_sim::{control::DragCoefficients, fly, scenario::Scenario};
 
 fn scenarios_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+    // At run time: cargo sets it for the test, while the value compiled in may name another
+    // checkout whose build this binary is (CI's clone shares the target dir).
+    PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()))
+        .join("../../scenarios")
 }
 
 fn load(name: &str) -> Scenario {

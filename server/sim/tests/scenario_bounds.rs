@@ -451,7 +451,10 @@ fn a_ten_mebibyte_description_is_refused_without_echoing_it() {
 // Shipped scenarios and the cost
 
 fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+    // At run time: cargo sets it for the test, while the value compiled in may name another
+    // checkout whose build this binary is (CI's clone shares the target dir).
+    PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()))
+        .join("../..")
 }
 
 #[test]
