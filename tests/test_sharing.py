@@ -590,14 +590,27 @@ def test_a_hung_server_raises_server_unavailable_mid_run(own_server: Server) -> 
     conn = own_server.connect(timeout=1.0)
     env = TrackEnv("hover", connection=conn)
     env.reset(seed=0)
+    other = TrackEnv("hover", connection=conn)
+    other.reset(seed=0)
     os.kill(own_server.process.pid, 19)  # SIGSTOP
     try:
-        with pytest.raises(quadzen.ServerUnavailable, match=r"step: no reply .* within 1 s"):
+        with pytest.raises(quadzen.ServerLost, match=r"step: lost .* env 0 .*no reply .* within 1 s"):
             env.step(np.zeros(4, np.float32))
     finally:
         os.kill(own_server.process.pid, 18)  # SIGCONT
-        env.close()
-        conn.close()
+    # The env whose step went unanswered is given up; the server, only slow, keeps serving the
+    # connection's other envs.
+    with pytest.raises(quadzen.ServerLost, match="lost earlier"):
+        env.step(np.zeros(4, np.float32))
+    other.step(np.zeros(4, np.float32))
+    # The lost env's close was sent when it was given up, and the server carried it out.
+    deadline = time.monotonic() + 5
+    while conn.server_hello().live_envs != 1:
+        assert time.monotonic() < deadline, "the lost env stays on the server"
+        time.sleep(0.05)
+    env.close()
+    other.close()
+    conn.close()
 
 
 def test_wrong_server_id_names_the_servers_found() -> None:

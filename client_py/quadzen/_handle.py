@@ -4,6 +4,7 @@ Both ``TrackEnv`` and ``TrackVectorEnv`` are thin layers over this class."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -220,8 +221,10 @@ class EnvHandle:
 
     def lost(self, op: str, cause: BaseException | None) -> ServerLost:
         """The error for a server that went away holding this handle's envs. The handle is
-        freed here, without a request (the server is gone, or its link is), and the link is
-        dropped, so that a server restarted under the same id can serve a new ``make``."""
+        freed here, without a request (the server is gone, or its link is). A server that is
+        gone or was replaced (restarted under its id) has its link dropped, so that the next
+        ``make`` says hello to whoever serves the id now; a server that only did not answer in
+        time keeps it, with the connection's other envs on it."""
         indices = self.env_indices
         span = f"env {indices[0]}" if len(indices) == 1 else f"envs {indices[0]}..{indices[-1]}"
         if self._lost:
@@ -233,8 +236,13 @@ class EnvHandle:
             )
         self._lost = True
         self._finalizer.detach()
+        if isinstance(cause, ForeignReply) or getattr(cause, "no_route", False):
+            self.connection.forget(self.server_id)
+        else:
+            # Sent, not waited for: a server that is only slow frees the envs when it gets to it.
+            with contextlib.suppress(Exception):
+                self.link.send("close", _wire.encode_close(self.spec.handle))
         _free(self.connection, self.link, self.spec.handle, self._shared, os.getpid(), False)
-        self.connection.forget(self.server_id)
         why = str(cause).removeprefix(f"{op}: ")
         return ServerLost(
             f"{op}: lost the quadzen server `{self.server_id}`, which held {span} of this env: {why}",

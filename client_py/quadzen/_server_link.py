@@ -200,10 +200,12 @@ class ServerLink:
         endpoint, timeout = self.conn.endpoint, self.conn.timeout
         if waited < 0.5 * timeout:
             # Zenoh ended the query early: nothing was there to route it to.
-            raise ServerUnavailable(
+            gone = ServerUnavailable(
                 f"{op}: the quadzen server `{self.server_id}` at {endpoint} is gone: the query found no "
                 f"server to route to after {waited:.2f} s (it stopped, or the connection to it was lost)"
             )
+            gone.no_route = True
+            raise gone
         raise ServerUnavailable(
             f"{op}: no reply from the quadzen server `{self.server_id}` at {endpoint} within "
             f"{timeout:g} s (is it running, and reachable?)"

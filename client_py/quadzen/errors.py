@@ -12,6 +12,10 @@ class QuadzenError(Exception):
 class ServerUnavailable(QuadzenError):
     """No server answered at the endpoint within the timeout (not running, unreachable, or dead)."""
 
+    #: Whether the query found no server to route to at all (it is gone), rather than no reply
+    #: within the timeout (it may be only slow, or behind a slow link).
+    no_route: bool = False
+
 
 class AuthenticationFailed(ServerUnavailable):
     """The endpoint answers, but refused this client's session: wrong user/password, or a TLS
