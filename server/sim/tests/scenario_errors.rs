@@ -239,3 +239,38 @@ fn plant_drag_in_the_old_array_form_says_how_to_write_it() {
     let msg = error_of(&format!("{GOOD}\n[plant]\ndrag = [0.5, 0.3, 0.0]\n"));
     assert_mentions(&msg, &["plant.drag", "drag = { dx ="]);
 }
+
+/// A value out of range names the line its key is written on, inside tables, inline tables
+/// and arrays alike.
+#[test]
+fn a_value_error_names_the_line_of_its_key_when_the_file_writes_it() {
+    let line_of = |text: &str| match Scenario::from_toml(text, "bad.toml") {
+        Err(ScenarioError::Invalid { key, line, .. }) => (key, line),
+        Err(other) => panic!("expected a value error, got `{other}`"),
+        Ok(_) => panic!("expected an error for:\n{text}"),
+    };
+    let radius = GOOD.replace("radius = 1.8", "radius = -1.8");
+    assert_eq!(line_of(&radius), ("trajectory.radius".into(), " (line 7)".into()));
+    assert!(error_of(&radius).contains("key `trajectory.radius` (line 7) = -1.8"), "{}", error_of(&radius));
+    let drag = format!("{GOOD}[plant]\ndrag = {{ dx = 0.4, dy = 0.3, dz = -1.0, kh = 0.0 }}\n");
+    assert_eq!(line_of(&drag), ("plant.drag.dz".into(), " (line 10)".into()));
+    let horizons = format!("{GOOD}[env]\nhorizons = [0.1,\n  -0.2]\n");
+    let (key, line) = line_of(&horizons);
+    assert!(key.starts_with("env.horizons") && line == " (line 10)", "{key}{line}");
+    // A check across keys (the episode's step cap) names the key it reports.
+    let long = GOOD.replace("duration = 1.0", "duration = 1e9");
+    assert_eq!(line_of(&long), ("episode.duration".into(), " (line 4)".into()));
+}
+
+/// Rotor speeds exist with per-rotor actuation only: rotor-speed drag on an ideal plant would
+/// silently be constant drag.
+#[test]
+fn rotor_speed_drag_on_an_ideal_plant_is_refused() {
+    let text = format!(
+        "{GOOD}[plant]\npreset = \"realistic\"\nactuation = \"ideal\"\nmotor_lag = false\ngyroscopic = false\n"
+    );
+    let msg = error_of(&text);
+    assert_mentions(&msg, &["plant.drag_model", "rotor_speed", "constant", "ideal"]);
+    let constant = text.replace("actuation = \"ideal\"", "actuation = \"ideal\"\ndrag_model = \"constant\"");
+    Scenario::from_toml(&constant, "ok.toml").expect("constant drag flies an ideal plant");
+}

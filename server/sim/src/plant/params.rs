@@ -200,6 +200,15 @@ impl PlantParams {
                 "`rotors` when plant.motor_lag or plant.gyroscopic is true",
             ));
         }
+        // Rotor speeds exist only with per-rotor actuation: rotor-speed drag on an ideal plant
+        // would silently be constant drag.
+        if self.actuation == Actuation::Ideal && self.drag_model == DragModel::RotorSpeed {
+            return Err(Invalid::new(
+                "plant.drag_model",
+                "rotor_speed",
+                "`constant` when plant.actuation is \"ideal\" (rotor speeds are modelled with `rotors` only)",
+            ));
+        }
         Ok(())
     }
 }

@@ -19,12 +19,15 @@ pub enum ScenarioError {
         message: String,
     },
     /// A value of the right type but outside what is allowed.
-    #[error("{source_name}: key `{key}` = {value}: {allowed}")]
+    #[error("{source_name}: key `{key}`{line} = {value}: {allowed}")]
     Invalid {
         /// File path or built-in name.
         source_name: String,
         /// Dotted key path.
         key: String,
+        /// ` (line N)` of the key in the text when it is there, else empty (a value from a
+        /// default or a preset, an override).
+        line: String,
         /// The value given.
         value: String,
         /// What is allowed.
@@ -55,10 +58,39 @@ impl Invalid {
         ScenarioError::Invalid {
             source_name: source_name.to_string(),
             key: self.key,
+            line: String::new(),
             value: self.value,
             allowed: self.allowed,
         }
     }
+
+    /// As [`in_source`](Self::in_source), with the line of the key in `text` when it is there.
+    pub fn in_text(self, source_name: &str, text: &str) -> ScenarioError {
+        let line = line_of_key(text, &self.key).map(|n| format!(" (line {n})")).unwrap_or_default();
+        match self.in_source(source_name) {
+            ScenarioError::Invalid { source_name, key, value, allowed, .. } => {
+                ScenarioError::Invalid { source_name, key, line, value, allowed }
+            }
+            other => other,
+        }
+    }
+}
+
+/// The 1-based line where the dotted `key` (`trajectory.radius`, `plant.drag.dx`,
+/// `env.horizons[2]`) is written in `text`, if it is.
+pub(crate) fn line_of_key(text: &str, key: &str) -> Option<usize> {
+    let root = toml::de::DeTable::parse(text).ok()?;
+    let mut span = None;
+    let mut table = root.get_ref();
+    let path = key.split_once('[').map_or(key, |(head, _)| head);
+    for (i, part) in path.split('.').enumerate() {
+        let (k, v) = table.get_key_value(part)?;
+        span = Some(k.span());
+        if i + 1 < path.split('.').count() {
+            table = v.get_ref().as_table()?;
+        }
+    }
+    span.map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count())
 }
 
 impl From<TrajectoryError> for Invalid {

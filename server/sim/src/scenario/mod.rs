@@ -75,7 +75,7 @@ impl Scenario {
     /// in every error.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Self, ScenarioError> {
         let file = parse(text, source_name)?;
-        Self::from_file(file, source_name)
+        resolve(file).map_err(|e| e.in_text(source_name, text))
     }
 
     /// Validates an already decoded file.
