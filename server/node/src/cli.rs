@@ -118,9 +118,10 @@ pub fn parse_drag(s: &str) -> Result<DragCoefficients, String> {
     let mut x = [0.0; 4];
     for (i, (p, name)) in parts.iter().zip(["dx", "dy", "dz", "kh"]).enumerate() {
         x[i] = p.parse::<f64>().map_err(|e| format!("{name} = `{p}`: {e}"))?;
-        if !x[i].is_finite() || x[i] < 0.0 {
-            return Err(format!("{name} = {p}: must be a finite number >= 0"));
-        }
     }
-    Ok(DragCoefficients { dx: x[0], dy: x[1], dz: x[2], kh: x[3] })
+    let d = DragCoefficients { dx: x[0], dy: x[1], dz: x[2], kh: x[3] };
+    // The scenario's own check of `[controller] drag`: identified coefficients may be
+    // negative (a fit, not a physical drag), and whatever a scenario file accepts, so does this.
+    d.check("--drag").map_err(|e| e.to_string())?;
+    Ok(d)
 }

@@ -5,6 +5,7 @@ use quadzen_sim::scenario::ControllerVariant;
 use quadzen_sim::{FlightReport, SpeedBins, control::DragCoefficients, scenario::Scenario};
 
 use crate::cli::EvalArgs;
+use crate::fly::{e_a_cell, measured};
 use crate::scenarios;
 use crate::speed_table;
 use crate::viz;
@@ -104,9 +105,9 @@ pub fn exec(args: &EvalArgs) -> Result<()> {
                 serde_json::json!({
                     "trajectory": r.trajectory,
                     "condition": r.condition,
-                    "max_cm": 100.0 * r.report.tracking.max,
-                    "std_cm": 100.0 * r.report.tracking.std,
-                    "rmse_cm": 100.0 * r.report.tracking.rmse,
+                    "max_cm": measured(&r.report, r.report.tracking.max),
+                    "std_cm": measured(&r.report, r.report.tracking.std),
+                    "rmse_cm": r.report.e_a().map(|e| 100.0 * e),
                     "samples": r.report.tracking.samples,
                     "crash": r.report.crash,
                 })
@@ -121,12 +122,12 @@ pub fn exec(args: &EvalArgs) -> Result<()> {
     for r in &rows {
         let t = &r.report.tracking;
         println!(
-            "{:<16} {:<14} {:>14.2} {:>14.2} {:>10.2}  {}",
+            "{:<16} {:<14} {:>14.2} {:>14.2} {:>10}  {}",
             r.trajectory,
             r.condition,
             100.0 * t.max,
             100.0 * t.std,
-            100.0 * t.rmse,
+            e_a_cell(&r.report),
             r.report.crash.map_or("none".to_string(), |c| c.to_string())
         );
     }

@@ -72,9 +72,9 @@ pub fn exec(args: &FlyArgs) -> Result<()> {
         let value = serde_json::json!({
             "scenario": scenario.name(),
             "controller": controller_label(&scenario),
-            "max_cm": 100.0 * report.tracking.max,
-            "std_cm": 100.0 * report.tracking.std,
-            "rmse_cm": 100.0 * report.tracking.rmse,
+            "max_cm": measured(&report, report.tracking.max),
+            "std_cm": measured(&report, report.tracking.std),
+            "rmse_cm": report.e_a().map(|e| 100.0 * e),
             "samples": report.tracking.samples,
             "crash": report.crash,
         });
@@ -107,14 +107,25 @@ pub fn controller_label(s: &Scenario) -> String {
     }
 }
 
+/// A statistic of the measured window in cm, or `None` (JSON null) when nothing was measured.
+pub fn measured(r: &FlightReport, metres: f64) -> Option<f64> {
+    (r.tracking.samples > 0).then_some(100.0 * metres)
+}
+
+/// `E_a` as a table cell: a crashed flight has none (it would rank first otherwise).
+pub fn e_a_cell(r: &FlightReport) -> String {
+    r.e_a().map_or("crashed".to_string(), |e| format!("{:.2}", 100.0 * e))
+}
+
 fn print_report(s: &Scenario, r: &FlightReport) {
     println!("scenario   {}  ({})", s.name(), s.description());
     println!("controller {}", controller_label(s));
+    let cm = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.2} cm"));
     println!(
-        "max |E_p| {:7.2} cm   std |E_p| {:6.2} cm   E_a {:7.2} cm   over {} control cycles",
-        100.0 * r.tracking.max,
-        100.0 * r.tracking.std,
-        100.0 * r.tracking.rmse,
+        "max |E_p| {:>10}   std |E_p| {:>9}   E_a {:>10}   over {} measured control cycles",
+        cm(measured(r, r.tracking.max)),
+        cm(measured(r, r.tracking.std)),
+        r.e_a().map_or("none".to_string(), |e| format!("{:.2} cm", 100.0 * e)),
         r.tracking.samples
     );
     match r.crash {

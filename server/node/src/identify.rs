@@ -177,7 +177,11 @@ fn print_summary(args: &IdentifyArgs, config: &IdentifyConfig, o: &IdentifyOutco
     println!("E_a before {:8.3} cm   (start {})", 100.0 * o.start_cost, drag_list(&o.start));
     println!("E_a after  {:8.3} cm", 100.0 * o.cost);
     println!("identified dx {}  dy {}  dz {}  kh {}", d.dx, d.dy, d.dz, d.kh);
-    println!("fly with   quadzen fly --scenario {} --drag {}", args.scenario, drag_list(&d));
+    // `--drag=`: a negative first coefficient would otherwise read as an option.
+    match d.check("the identified coefficients") {
+        Ok(()) => println!("fly with   quadzen fly --scenario {} --drag={}", args.scenario, drag_list(&d)),
+        Err(e) => println!("not flyable as identified: {e}"),
+    }
     if let Some(path) = &args.out {
         println!("wrote      {} (a [controller] table for a scenario file)", path.display());
     }

@@ -103,6 +103,12 @@ fn a_short_run_writes_a_fragment_fly_accepts_and_a_rerun_resumes() {
     for line in ["E_a before", "E_a after", "identified dx", "after 3 iterations"] {
         assert!(text.contains(line), "no `{line}` in\n{text}");
     }
+    // The command it prints runs as printed.
+    let command = text.lines().find_map(|l| l.strip_prefix("fly with   quadzen ")).expect("a `fly with` line");
+    let mut fly: Vec<&str> = command.split_whitespace().collect();
+    fly.push("--json");
+    let o = quadzen(&fly);
+    assert!(o.status.success(), "`quadzen {}` failed: {}", fly.join(" "), stderr(&o));
 
     let o = quadzen(&[&args[..], &["--max-iter", "6", "--json"]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
@@ -129,4 +135,17 @@ fn a_short_run_writes_a_fragment_fly_accepts_and_a_rerun_resumes() {
     let label = v["controller"].as_str().expect("controller label");
     assert!(label.starts_with(&format!("drag-aware (dx {dx},")), "{label}");
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `fly --drag` takes what a scenario's `[controller] drag` takes: negative identified
+/// coefficients included (written `--drag=` so that a leading minus is not an option), and
+/// refuses the same values with the same key and range.
+#[test]
+fn fly_drag_takes_what_a_scenario_takes() {
+    let ok = quadzen(&["fly", "-s", "hover", "--drag=-0.05,0.3,-0.0441,0.009", "--json"]);
+    assert!(ok.status.success(), "{}", stderr(&ok));
+    let o = quadzen(&["fly", "-s", "hover", "--drag", "0.4,0.3,11,0.009"]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(err.contains("--drag: key `controller.drag.dz` = 11") && err.contains("10"), "{err}");
 }

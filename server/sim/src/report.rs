@@ -18,6 +18,15 @@ pub struct FlightReport {
     pub steps: usize,
 }
 
+impl FlightReport {
+    /// E_a of P (39) over the measured window, or `None` for a flight that crashed or
+    /// measured nothing: an E_a over the cycles before a crash would rank the crash among the
+    /// best flights (one during the warm-up would score 0).
+    pub fn e_a(&self) -> Option<f64> {
+        (self.crash.is_none() && self.tracking.samples > 0).then_some(self.tracking.rmse)
+    }
+}
+
 /// Flies `scenario` with its baseline controller. `on_step` sees every control step's record
 /// and whether it counts towards the metrics.
 pub fn fly(scenario: &Scenario, mut on_step: impl FnMut(&StepRecord, bool)) -> FlightReport {

@@ -3,8 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 use crate::frames::Mat3;
-use crate::scenario::Invalid;
 use crate::scenario::bounds as b;
+use crate::scenario::{Invalid, ScenarioError};
 
 /// Mass-normalised rotor-drag coefficients and the thrust model's k_h, as the controller
 /// knows them. All zero is the drag-unaware controller.
@@ -37,6 +37,12 @@ impl DragCoefficients {
     /// Whether every coefficient is a finite number.
     pub fn is_finite(&self) -> bool {
         [self.dx, self.dy, self.dz, self.kh].iter().all(|x| x.is_finite())
+    }
+
+    /// Checks coefficients from elsewhere (a command line, a search) as a scenario's
+    /// `[controller] drag` is checked; the error names `source_name`, the key and its range.
+    pub fn check(&self, source_name: &str) -> Result<(), ScenarioError> {
+        self.validate().map_err(|e| e.in_source(source_name))
     }
 
     /// Checks the coefficients as `[controller] drag` (`scenario::bounds`).
