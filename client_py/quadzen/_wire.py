@@ -290,6 +290,7 @@ class MakeReply:
     privileged_names: list[str]
     control_dt: float
     max_episode_steps: int
+    warmup_steps: int
     scenario_name: str
     action_mode: str
     autoreset: int

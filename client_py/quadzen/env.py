@@ -224,6 +224,8 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
         self.privileged_names: list[str] = spec.privileged_names
         self.control_dt: float = spec.control_dt
         self.max_episode_steps: int = spec.max_episode_steps
+        #: The episode's first steps, its warm-up, which the paper's E_a leaves out.
+        self.warmup_steps: int = spec.warmup_steps
         self.scenario_name: str = spec.scenario_name
         self.metadata = {"render_modes": RENDER_MODES, "render_fps": round(1.0 / spec.control_dt)}
         self.render_mode = render_mode

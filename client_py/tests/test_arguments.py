@@ -47,6 +47,7 @@ SPEC = SimpleNamespace(
     privileged_names=["mass"],
     control_dt=0.02,
     max_episode_steps=100,
+    warmup_steps=10,
     scenario_name="circle",
     action_mode="residual",
     autoreset=0,

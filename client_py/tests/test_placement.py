@@ -141,6 +141,7 @@ def spec(**changes: Any) -> _wire.MakeReply:
         privileged_names=[],
         control_dt=0.02,
         max_episode_steps=100,
+        warmup_steps=10,
         scenario_name="hover",
         action_mode="ctbr",
         autoreset=0,

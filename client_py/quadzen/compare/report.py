@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from quadzen.compare.metrics import COLUMNS, FlightMetrics
+from quadzen.compare.metrics import COLUMNS, TRACKING, FlightMetrics
 from quadzen.compare.rollout import FlightLog
 from quadzen.compare.stats import Interval, mean_interval, rate_interval
 
@@ -55,15 +55,21 @@ class Comparison:
             ref = self.metrics(self.reference, scenario) if self.reference in self.policies else None
             for policy in self.policies:
                 ms = self.metrics(policy, scenario)
+                # Tracking over the flights that did not crash; crashes have a column of their own.
                 summary = {
                     key: rate_interval([m.crashed for m in ms])
                     if key == "crash_rate"
-                    else mean_interval([getattr(m, key) for m in ms])
+                    else mean_interval(
+                        [v for m in ms if np.isfinite(v := getattr(m, key)) or key not in TRACKING]
+                    )
                     for key, _, _ in COLUMNS
                 }
                 vs = None
                 if ref is not None and policy != self.reference:
-                    vs = mean_interval([100.0 * (m.e_a / r.e_a - 1.0) for m, r in zip(ms, ref, strict=True)])
+                    pairs = zip(ms, ref, strict=True)
+                    vs = mean_interval(
+                        [100.0 * (m.e_a / r.e_a - 1.0) for m, r in pairs if np.isfinite(m.e_a + r.e_a)]
+                    )
                 rows.append(Row(policy, scenario, summary, vs))
         return rows
 
@@ -72,9 +78,13 @@ class Comparison:
         for key, _, _ in COLUMNS:
             m = row.metrics[key]
             # Wilson's interval is lopsided near 0 and 1: show the count; files carry [lo, hi].
-            cells.append(f"{round(m.mean * m.n)}/{m.n}" if key == "crash_rate" else f"{m:.2f}")
+            if key == "crash_rate":
+                cells.append(f"{round(m.mean * m.n)}/{m.n}")
+            else:
+                cells.append("—" if m.n == 0 else f"{m:.2f}")
         if self.reference is not None:
-            cells.append("" if row.vs_reference is None else f"{row.vs_reference:+.1f}")
+            vs = row.vs_reference
+            cells.append("" if vs is None else "—" if vs.n == 0 else f"{vs:+.1f}")
         return cells
 
     def _headers(self) -> list[str]:
@@ -85,7 +95,10 @@ class Comparison:
 
     def table(self) -> str:
         """The table as aligned text: mean ± half-width of the 95 % interval."""
-        note = f"({len(self.seeds)} seeds each; ± is the 95 % interval; crashes: crashed/flown)"
+        note = (
+            f"({len(self.seeds)} seeds each; ± is the 95 % interval; errors over the flights that did not "
+            "crash, after the warm-up; crashes: crashed/flown)"
+        )
         return _aligned([self._headers()] + [self._cells(r) for r in self.rows()], note)
 
     def markdown(self) -> str:
@@ -111,9 +124,9 @@ class Comparison:
                 cells: list[Any] = [r.scenario, r.policy, len(self.seeds)]
                 for key, _, _ in COLUMNS:
                     i = r.metrics[key]
-                    cells += [i.mean, i.lo, i.hi]
+                    cells += [_cell(i.mean), _cell(i.lo), _cell(i.hi)]
                 v = r.vs_reference
-                cells += ["", "", ""] if v is None else [v.mean, v.lo, v.hi]
+                cells += ["", "", ""] if v is None else [_cell(v.mean), _cell(v.lo), _cell(v.hi)]
                 w.writerow(cells)
 
     def to_dict(self) -> dict[str, Any]:
@@ -125,14 +138,14 @@ class Comparison:
                 {
                     "policy": r.policy,
                     "scenario": r.scenario,
-                    **{k: asdict(v) for k, v in r.metrics.items()},
-                    "e_a_vs_reference_pct": None if r.vs_reference is None else asdict(r.vs_reference),
+                    **{k: _json(asdict(v)) for k, v in r.metrics.items()},
+                    "e_a_vs_reference_pct": None if r.vs_reference is None else _json(asdict(r.vs_reference)),
                 }
                 for r in self.rows()
             ],
             "flights": [
                 {"policy": f.policy, "scenario": f.scenario, "seed": f.seed, "crash": f.crash}
-                | asdict(FlightMetrics.of(f))
+                | _json(asdict(FlightMetrics.of(f)))
                 for f in self.flights
             ],
         }
@@ -150,9 +163,19 @@ class Comparison:
         lines = [headers]
         for scenario in self.scenarios:
             for policy in self.policies:
-                flights = [f for f in self.flights if f.policy == policy and f.scenario == scenario]
-                speed = np.concatenate([f.ref_speed for f in flights])
-                e = np.concatenate([f.e_p for f in flights]).astype(np.float64) * 100.0
+                # The measured steps of the flights that did not crash, as E_a.
+                flights = [
+                    f for f in self.flights if f.policy == policy and f.scenario == scenario and f.crash == 0
+                ]
+                speed = np.concatenate(
+                    [f.ref_speed[f.warmup :] for f in flights] or [np.zeros(0, np.float32)]
+                )
+                e = (
+                    np.concatenate([f.e_p[f.warmup :] for f in flights] or [np.zeros(0, np.float32)]).astype(
+                        np.float64
+                    )
+                    * 100.0
+                )
                 cells = [scenario, policy]
                 for lo, hi in bins:
                     inside = (speed >= lo) & (speed < hi)
@@ -174,3 +197,13 @@ def _aligned(lines: list[list[str]], note: str) -> str:
     out = ["  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in lines]
     out.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(out) + "\n" + note + "\n"
+
+
+def _cell(x: float) -> float | str:
+    """A CSV cell: empty where there is no value (no flight finished)."""
+    return "" if np.isnan(x) else x
+
+
+def _json(d: dict[str, Any]) -> dict[str, Any]:
+    """NaN (no value: a crashed flight's E_a) as JSON null; JSON has no NaN."""
+    return {k: None if isinstance(v, float) and np.isnan(v) else v for k, v in d.items()}

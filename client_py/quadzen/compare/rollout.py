@@ -22,7 +22,8 @@ F32 = npt.NDArray[np.float32]
 class FlightLog:
     """The log of one seed's episode (the server's ``Flight`` is what flies it): per control
     step, the time after it, the true |E_p| (m), the applied command (c_cmd, w_des) and the
-    reference speed |v_ref| at that time; ``crash`` is the ``quadzen.Crash`` code (0 none)."""
+    reference speed |v_ref| at that time; ``crash`` is the ``quadzen.Crash`` code (0 none).
+    The first ``warmup`` steps are the scenario's warm-up, which E_a leaves out."""
 
     policy: str
     scenario: str
@@ -32,6 +33,7 @@ class FlightLog:
     command: F32
     ref_speed: F32
     crash: int
+    warmup: int = 0
 
 
 def _merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
@@ -72,7 +74,7 @@ def fly(
                 f"policy {policy.name!r} takes observations of {policy.observation_dim} values; "
                 f"scenario {name!r} in {policy.action_mode} mode gives {dim}"
             )
-        steps = envs.max_episode_steps
+        steps, warmup = envs.max_episode_steps, envs.warmup_steps
         t = np.zeros((steps, n), np.float32)
         e_p = np.zeros((steps, n), np.float32)
         command = np.zeros((steps, n, 4), np.float32)
@@ -102,6 +104,7 @@ def fly(
             command=command[: length[i], i].copy(),
             ref_speed=speed[: length[i], i].copy(),
             crash=int(crash[i]),
+            warmup=warmup,
         )
         for i, s in enumerate(seeds)
     ]

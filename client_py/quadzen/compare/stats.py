@@ -42,8 +42,11 @@ class Interval:
 
 
 def mean_interval(values: Sequence[float]) -> Interval:
-    """The sample mean with Student's t interval."""
+    """The sample mean with Student's t interval; NaN with ``n`` 0 for no values."""
     x = np.asarray(values, dtype=np.float64)
+    if x.size == 0:
+        nan = float("nan")
+        return Interval(nan, nan, nan, 0)
     m = float(x.mean())
     if x.size < 2:
         return Interval(m, m, m, int(x.size))

@@ -27,4 +27,4 @@ pub use messages::{
 /// Version 2 added `BatchReply::command`; version 3 made handles 128 random bits and added the
 /// `busy` error; version 4 added `HelloReply::build_id` and the `render` operation; version 5
 /// added `BatchReply::ref_speed`.
-pub const PROTOCOL_VERSION: u32 = 5;
+pub const PROTOCOL_VERSION: u32 = 6;

@@ -99,6 +99,9 @@ pub struct MakeReply {
     pub control_dt: f64,
     /// Steps until truncation.
     pub max_episode_steps: u64,
+    /// The first steps of an episode, its warm-up, which the paper's E_a (P (39)) leaves out:
+    /// E_a is over steps `warmup_steps..max_episode_steps`.
+    pub warmup_steps: u64,
     /// The scenario's name.
     pub scenario_name: String,
     /// `residual`, `ctbr` or `none`.

@@ -76,6 +76,7 @@ fn golden_vectors_of_every_message() {
             privileged_names: vec!["mass".into(), "drag_x".into()],
             control_dt: 1.0 / 55.0,
             max_episode_steps: 1100,
+            warmup_steps: 55,
             scenario_name: "circle".into(),
             action_mode: "residual".into(),
             autoreset: Autoreset::NextStep.code(),

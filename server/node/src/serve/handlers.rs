@@ -274,6 +274,7 @@ impl Server {
             privileged_names: PRIVILEGED_NAMES.map(String::from).into(),
             control_dt: 1.0 / scenario.control_hz(),
             max_episode_steps: scenario.total_steps() as u64,
+            warmup_steps: scenario.warmup_steps() as u64,
             scenario_name: scenario.name().to_string(),
             action_mode: match scenario.env().action_mode {
                 ActionMode::Residual => "residual",
