@@ -162,7 +162,13 @@ fn full_files() -> Vec<ScenarioFile> {
     vec![
         file(PathSpec::Hover(HoverSpec::default()), HeadingSpec::Constant { psi: 0.0 }),
         file(
-            PathSpec::Circle(CircleSpec { speed: Some(4.0), ramp, ..CircleSpec::default() }),
+            PathSpec::Circle(CircleSpec {
+                speed: Some(4.0),
+                ramp,
+                tilt: Some(0.5),
+                tilt_axis: Some(0.0),
+                ..CircleSpec::default()
+            }),
             HeadingSpec::Rate { psi0: 0.0, rate: 0.0 },
         ),
         file(

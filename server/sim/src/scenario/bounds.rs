@@ -213,6 +213,8 @@ pub(crate) const CENTER: Bound = Bound::closed("trajectory.center", "a coordinat
 pub(crate) const RADIUS: Bound = Bound::above("trajectory.radius", "a radius", "m", 0.0, 1000.0);
 pub(crate) const SPEED: Bound = Bound::above("trajectory.speed", "a speed", "m/s", 0.0, 100.0);
 pub(crate) const PHASE: Bound = Bound::closed("trajectory.phase", "an angle", "rad", -1000.0, 1000.0);
+pub(crate) const TILT: Bound = Bound::closed("trajectory.tilt", "an angle", "rad", -1000.0, 1000.0);
+pub(crate) const TILT_AXIS: Bound = Bound::closed("trajectory.tilt_axis", "an angle", "rad", -1000.0, 1000.0);
 pub(crate) const RAMP_MAX_SPEED: Bound = Bound::above("trajectory.ramp.max_speed", "a speed", "m/s", 0.0, 100.0);
 pub(crate) const RAMP_DURATION: Bound = Bound::above("trajectory.ramp.duration", "a time", "s", 0.0, 3600.0);
 pub(crate) const SIZE: Bound = Bound::above("trajectory.size", "a half-width", "m", 0.0, 1000.0);
@@ -313,6 +315,8 @@ pub const BOUNDS: &[Bound] = &[
     RADIUS,
     SPEED,
     PHASE,
+    TILT,
+    TILT_AXIS,
     RAMP_MAX_SPEED,
     RAMP_DURATION,
     SIZE,

@@ -106,10 +106,23 @@ mod tests {
             radius: 1.8,
             speed: Some(4.0),
             plane,
+            tilt: None,
+            tilt_axis: None,
             direction,
             phase: 0.4,
             ramp: None,
         })
+    }
+
+    /// The 4 m/s circle of `circle` in the horizontal plane tilted by `tilt` about the axis
+    /// at `azimuth`.
+    fn tilted_circle(tilt: f64, azimuth: f64, direction: Direction) -> PathSpec {
+        match circle(Plane::Horizontal, direction) {
+            PathSpec::Circle(spec) => {
+                PathSpec::Circle(CircleSpec { tilt: Some(tilt), tilt_axis: Some(azimuth), ..spec })
+            }
+            other => other,
+        }
     }
 
     fn ramped(path: PathSpec) -> PathSpec {
@@ -167,9 +180,11 @@ mod tests {
 
     #[test]
     fn circle_derivatives_match_finite_differences_in_every_plane_and_direction() {
-        for plane in [Plane::Horizontal, Plane::VerticalXz, Plane::VerticalYz] {
-            for direction in [Direction::Ccw, Direction::Cw] {
-                let reference = build(circle(plane, direction), HeadingSpec::default());
+        for direction in [Direction::Ccw, Direction::Cw] {
+            let planes = [Plane::Horizontal, Plane::VerticalXz, Plane::VerticalYz].map(|p| circle(p, direction));
+            let tilted = [tilted_circle(0.7, 0.3, direction), tilted_circle(2.2, -1.9, direction)];
+            for path in planes.into_iter().chain(tilted) {
+                let reference = build(path, HeadingSpec::default());
                 assert_derivatives_match(&reference, times(-1.0, 5.0, 97));
             }
         }
@@ -366,20 +381,26 @@ mod tests {
             cz in -10.0..10.0_f64,
             radius in 0.05..20.0_f64,
             speed in 0.01..30.0_f64,
-            plane_index in 0..3_usize,
+            plane_index in 0..4_usize,
+            tilt in -3.2..3.2_f64,
+            azimuth in -3.2..3.2_f64,
             cw in any::<bool>(),
             phase in -10.0..10.0_f64,
             ramp_duration in 0.1..60.0_f64,
             use_ramp in any::<bool>(),
             t in -5.0..100.0_f64,
         ) {
-            let plane = [Plane::Horizontal, Plane::VerticalXz, Plane::VerticalYz][plane_index];
+            // Index 3 is the horizontal plane tilted by `tilt` about the axis at `azimuth`.
+            let plane = [Plane::Horizontal, Plane::VerticalXz, Plane::VerticalYz, Plane::Horizontal][plane_index];
+            let tilted = plane_index == 3;
             let direction = if cw { Direction::Cw } else { Direction::Ccw };
             let spec = CircleSpec {
                 center: [cx, cy, cz],
                 radius,
                 speed: (!use_ramp).then_some(speed),
                 plane,
+                tilt: tilted.then_some(tilt),
+                tilt_axis: tilted.then_some(azimuth),
                 direction,
                 phase,
                 ramp: use_ramp.then_some(RampSpec { max_speed: speed, duration: ramp_duration }),
@@ -396,7 +417,7 @@ mod tests {
             prop_assert!((out.v.norm() - radius * expected_rate).abs() < 1e-9 * scale);
             let offset = out.p - Vec3::new(cx, cy, cz);
             prop_assert!((offset.norm() - radius).abs() < 1e-9 * (1.0 + radius));
-            let (u, w) = plane.axes();
+            let (u, w) = if tilted { super::super::circle::tilted_axes(tilt, azimuth) } else { plane.axes() };
             let normal = u.cross(&w);
             prop_assert!(offset.dot(&normal).abs() < 1e-12 * (1.0 + radius));
             prop_assert!(out.v.dot(&normal).abs() < 1e-12 * scale);

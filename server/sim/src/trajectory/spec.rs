@@ -13,6 +13,7 @@
 //! radius = 1.8
 //! speed = 4.0
 //! plane = "horizontal"       # horizontal | vertical_xz | vertical_yz
+//! # or a tilted plane:  tilt = 0.8, tilt_axis = 0.0  (rad; tilt = pi/2 is vertical)
 //! direction = "ccw"          # ccw | cw
 //! phase = 0.0
 //! # instead of a constant speed:  ramp = { max_speed = 5.0, duration = 30.0 }
