@@ -12,6 +12,12 @@ use crate::trajectory::FlatOutput;
 /// (the reference implementation's threshold; docs/reference-choices.md, Singular cases).
 const EPS: f64 = 1e-3;
 
+/// The heading band: `s_0 = sin 20 deg`. Where `||y_C x z_B||` (TR (76)) is smaller, z_B is
+/// within 20 deg of +-y_C, TR (34) is nearly singular and the exact yaw rate of TR (68) grows
+/// as 1 / ||y_C x z_B||; the coefficient C_3 is held at `s_0` there
+/// (docs/reference-choices.md, Heading singularity).
+pub const HEADING_BAND: f64 = 0.342_020_143_325_668_7;
+
 /// Orientation, thrust, body rates and angular accelerations that make the model fly the
 /// flat outputs exactly.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -84,14 +90,19 @@ pub fn reference_inputs(flat: &FlatOutput, drag: &DragCoefficients, x_b_est: &Ve
     let b3 = -y_c.dot(&z_b);
     // ||y_C x z_B|| in TR (76) equals |y_C . y_B| because y_C is perpendicular to x_B; the
     // signed y_C . y_B is the exact coefficient (docs/reference-choices.md, Coefficient C_3).
-    let c3 = y_c.dot(&y_b);
+    // Inside the heading band it is held at s_0: the rates of TR (66)-(68) and (103)-(105)
+    // then stay bounded while R_ref turns about z_B as fast as TR (34) says, and the attitude
+    // feedback makes up the difference (docs/reference-choices.md, Heading singularity).
+    let c3 = y_c.dot(&y_b).max(HEADING_BAND);
     let d3 = flat.psi_dot * x_c.dot(&x_b);
 
     let world_from_body = Mat3::from_columns(&[x_b, y_b, z_b]);
     let q_world_from_body = quat_from_axes(&x_b, &y_b, &z_b);
     let den = b1 * c3 - b3 * c1;
     if a2.abs() < EPS || den.abs() < EPS {
-        // Ballistic flight: rates undefined, set to zero (TR §4).
+        // Ballistic flight: rates undefined, set to zero (TR §4). With C_3 >= s_0 the
+        // denominators vanish only where the thrust terms B_1, A_2 do, or (d_x != d_y) where
+        // B_1 C_3 is as small as the drag coupling B_3 C_1.
         return ReferenceInputs {
             world_from_body,
             q_world_from_body,

@@ -8,7 +8,7 @@ mod gains;
 mod position;
 
 pub use drag_coefficients::DragCoefficients;
-pub use flatness::{ReferenceInputs, reference_inputs};
+pub use flatness::{HEADING_BAND, ReferenceInputs, reference_inputs};
 pub use gains::Gains;
 
 use serde::{Deserialize, Serialize};
