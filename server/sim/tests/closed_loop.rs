@@ -23,64 +23,152 @@ fn e_a(mut s: Scenario, variant: ControllerVariant, drag: Option<DragCoefficient
     report.tracking.rmse
 }
 
-/// The paper's headline (P §VII-D, Table I): drag compensation roughly halves E_a. Here the
-/// drag-aware controller with the circle-identified coefficients must reach at most 0.6 times
-/// the drag-unaware E_a.
-fn assert_headline(name: &str) {
+/// E_a of the drag-unaware and the drag-aware (circle-identified) controller on `name`.
+fn unaware_and_aware(name: &str) -> (f64, f64) {
     let s = load(name);
     let no_drag = e_a(s.clone(), ControllerVariant::NoDrag, None);
     let aware = e_a(s, ControllerVariant::DragAware, Some(DragCoefficients::CIRCLE_ID));
-    assert!(aware <= 0.6 * no_drag, "{name}: drag-aware E_a {aware:.4} m vs drag-unaware {no_drag:.4} m");
+    eprintln!(
+        "{name}: E_a drag-unaware {:.3} cm, drag-aware {:.3} cm, ratio {:.4}",
+        100.0 * no_drag,
+        100.0 * aware,
+        aware / no_drag
+    );
+    (no_drag, aware)
+}
+
+/// Asserts that `ratio` lies within a factor `MARGIN` of `measured`, either way.
+fn assert_ratio_near(name: &str, ratio: f64, measured: f64) {
+    assert!(
+        ratio <= MARGIN * measured && ratio >= measured / MARGIN,
+        "{name}: drag-aware / drag-unaware E_a = {ratio:.4}, measured {measured} (allowed a factor {MARGIN} either way)"
+    );
+}
+
+/// How far the E_a ratios may move from their measured values before a test says so: a factor
+/// 2 either way. Re-measure (the tests print the values) when the plant or the controller is
+/// meant to change.
+const MARGIN: f64 = 2.0;
+
+/// Without drag compensation the realistic plant's E_a is the paper's, P Table I: 17.53 cm on
+/// the circle and 11.27 cm on the lemniscate (measured 16.78 and 10.72 cm). The error is the
+/// unmodelled drag, about D v / k_p, which the realistic plant's D reproduces; 20 % is allowed.
+#[test]
+fn drag_unaware_error_is_within_20_percent_of_table_i() {
+    for (name, paper) in [("circle", 0.1753), ("lemniscate", 0.1127)] {
+        let (no_drag, _) = unaware_and_aware(name);
+        assert!((no_drag - paper).abs() <= 0.2 * paper, "{name}: drag-unaware E_a {no_drag:.4} m, P Table I {paper} m");
+    }
+}
+
+/// P §VII-D, Table I: drag compensation cuts E_a on the circle (17.53 to 6.54 cm in the paper,
+/// a ratio of 0.37). On the realistic plant the circle-identified coefficients are nearly exact
+/// at the circle's thrust (docs/plant.md), and no noise or latency is on, so the cut is far
+/// deeper: measured 16.78 to 0.180 cm, a ratio of 0.0107.
+#[test]
+fn drag_compensation_cuts_circle_error_about_ninetyfold() {
+    let (no_drag, aware) = unaware_and_aware("circle");
+    assert_ratio_near("circle", aware / no_drag, 0.0107);
+}
+
+/// P §VII-D, Table I: on the lemniscate the circle-identified coefficients cut E_a from 11.27
+/// to 5.56 cm in the paper (0.49). Here: measured 10.72 to 1.96 cm, a ratio of 0.183; the
+/// lemniscate's thrust, and so the rotor-speed drag, varies along the path, which the constant
+/// coefficients cannot follow.
+#[test]
+fn drag_compensation_cuts_lemniscate_error_about_fivefold() {
+    let (no_drag, aware) = unaware_and_aware("lemniscate");
+    assert_ratio_near("lemniscate", aware / no_drag, 0.183);
+}
+
+/// Width of the ramp windows, m/s of the ramp's maximum speed.
+const RAMP_WINDOW_MPS: f64 = 0.5;
+/// The ramps of P Fig. 6–7: maximum speed 0 to 5 m/s in 30 s.
+const RAMP_MAX_SPEED: f64 = 5.0;
+const RAMP_DURATION: f64 = 30.0;
+
+/// RMS |E_p| of a ramp flight in windows of 0.5 m/s of the ramp's maximum speed (3 s each; on
+/// the circle this is the speed itself), m: window 0 is below 0.5 m/s.
+fn ramp_windows(name: &str, variant: ControllerVariant, drag: Option<DragCoefficients>) -> Vec<f64> {
+    let mut s = load(name);
+    s.set_controller(variant, drag);
+    let windows = (RAMP_MAX_SPEED / RAMP_WINDOW_MPS).round() as usize;
+    let (mut sum_sq, mut n) = (vec![0.0; windows], vec![0usize; windows]);
+    let report = fly(&s, |rec, measured| {
+        let i = ((rec.t / RAMP_DURATION * RAMP_MAX_SPEED / RAMP_WINDOW_MPS) as usize).min(windows - 1);
+        if measured {
+            sum_sq[i] += rec.e_p * rec.e_p;
+            n[i] += 1;
+        }
+    });
+    assert_eq!(report.crash, None, "{name} with {variant:?} crashed");
+    assert!(n.iter().all(|&k| k > 100), "{name}: too few samples per window: {n:?}");
+    sum_sq.iter().zip(&n).map(|(s, &k)| (s / k as f64).sqrt()).collect()
+}
+
+/// The drag-unaware and drag-aware (circle-identified) windows of ramp `name`, printed in cm.
+fn ramp_pair(name: &str) -> (Vec<f64>, Vec<f64>) {
+    let no_drag = ramp_windows(name, ControllerVariant::NoDrag, None);
+    let aware = ramp_windows(name, ControllerVariant::DragAware, Some(DragCoefficients::CIRCLE_ID));
+    let cm = |x: &[f64]| x.iter().map(|e| format!("{:.2}", 100.0 * e)).collect::<Vec<_>>().join(" ");
+    eprintln!("{name} per 0.5 m/s of ramp speed, cm:\n  drag-unaware {}\n  drag-aware   {}", cm(&no_drag), cm(&aware));
+    (no_drag, aware)
+}
+
+/// P Fig. 6–7 find that compensation "does not improve trajectory tracking for small speeds
+/// below 0.5 m/s". On this plant (no noise, no latency) the unmodelled drag, about
+/// d v / k_p, is still the largest error there, so compensation removes most of it in relative
+/// terms: measured 0.82 to 0.17 cm on the circle and 0.56 to 0.12 cm on the lemniscate, a
+/// ratio of 0.21 on both. Where the simulation and the paper agree is the size of the gain:
+/// under a centimetre, too small to show beside the errors of real flights (the compensated
+/// E_a of P Table I are 5.5 to 8.2 cm). So: the unaware error is under 1 cm (the gain can be
+/// no larger), and the ratio is within a factor `MARGIN` of 0.21.
+fn assert_below_half_a_metre_per_second(name: &str) {
+    let (no_drag, aware) = ramp_pair(name);
+    let (no_drag, aware) = (no_drag[0], aware[0]);
+    assert!(no_drag < 0.01, "{name} below 0.5 m/s: drag-unaware RMS {no_drag:.4} m, want under 1 cm");
+    assert_ratio_near(&format!("{name} below 0.5 m/s"), aware / no_drag, 0.21);
 }
 
 #[test]
-fn drag_compensation_cuts_circle_error_by_at_least_40_percent() {
-    assert_headline("circle");
+fn circle_ramp_below_half_a_metre_per_second_error_is_sub_centimetre_and_compensation_cuts_it_fivefold() {
+    assert_below_half_a_metre_per_second("circle_ramp");
 }
 
 #[test]
-fn drag_compensation_cuts_lemniscate_error_by_at_least_40_percent() {
-    assert_headline("lemniscate");
+fn lemniscate_ramp_below_half_a_metre_per_second_error_is_sub_centimetre_and_compensation_cuts_it_fivefold() {
+    assert_below_half_a_metre_per_second("lemniscate_ramp");
 }
 
-/// P Fig. 6–7: below 0.5 m/s drag compensation makes no difference: the two controllers are
-/// within 10 % of each other, or both under 1 cm. The paper ramps the trajectory's *maximum*
-/// speed linearly (0 to 5 m/s in 30 s), so "below 0.5 m/s" is the first 3 s of the ramp; on the
-/// circle this is also where the instantaneous speed is below 0.5 m/s.
-/// Time at which the ramp (0 to 5 m/s in 30 s) passes 0.5 m/s.
-const RAMP_BELOW_HALF_MPS: f64 = 0.5 / 5.0 * 30.0;
-
-fn assert_slow_part_of_ramp_is_unaffected(name: &str) {
-    let s = load(name);
-    let slow_rms = |variant, drag| {
-        let mut s = s.clone();
-        s.set_controller(variant, drag);
-        let (mut sum, mut n) = (0.0, 0);
-        let report = fly(&s, |rec, measured| {
-            if measured && rec.t < RAMP_BELOW_HALF_MPS {
-                sum += rec.e_p * rec.e_p;
-                n += 1;
-            }
-        });
-        assert_eq!(report.crash, None);
-        assert!(n > 50, "too few slow samples: {n}");
-        (sum / n as f64).sqrt()
-    };
-    let no_drag = slow_rms(ControllerVariant::NoDrag, None);
-    let aware = slow_rms(ControllerVariant::DragAware, Some(DragCoefficients::CIRCLE_ID));
-    eprintln!("{name} below 0.5 m/s: drag-aware {aware:.5} m, drag-unaware {no_drag:.5} m");
-    let close = (aware - no_drag).abs() <= 0.1 * no_drag.max(aware);
-    assert!(close || (aware < 0.01 && no_drag < 0.01), "{name} below 0.5 m/s: {aware:.4} m vs {no_drag:.4} m");
+/// P Fig. 6–7: above 0.5 m/s compensation "noticeably" improves tracking, more so as the speed
+/// grows. Asserted: in every window above 0.5 m/s the drag-aware error is under half the
+/// drag-unaware one (measured at most 0.16 on the circle, 0.25 on the lemniscate), and the
+/// gain in the last window (4.5–5 m/s) is at least ten times the gain below 0.5 m/s (measured
+/// 18.3 against 0.65 cm on the circle, 28 times; 8.6 against 0.44 cm on the lemniscate, 20
+/// times).
+fn assert_gain_grows_with_speed(name: &str) {
+    let (no_drag, aware) = ramp_pair(name);
+    for (i, (u, a)) in no_drag.iter().zip(&aware).enumerate().skip(1) {
+        assert!(a < &(0.5 * u), "{name}, window {i}: drag-aware {a:.4} m against drag-unaware {u:.4} m");
+    }
+    let gain = |i: usize| no_drag[i] - aware[i];
+    let last = no_drag.len() - 1;
+    assert!(
+        gain(last) >= 10.0 * gain(0),
+        "{name}: gain {:.4} m at the top against {:.4} m below 0.5 m/s",
+        gain(last),
+        gain(0)
+    );
 }
 
 #[test]
-fn circle_ramp_below_half_a_metre_per_second_is_unaffected_by_drag_compensation() {
-    assert_slow_part_of_ramp_is_unaffected("circle_ramp");
+fn circle_ramp_compensation_gain_grows_with_speed() {
+    assert_gain_grows_with_speed("circle_ramp");
 }
 
 #[test]
-fn lemniscate_ramp_below_half_a_metre_per_second_is_unaffected_by_drag_compensation() {
-    assert_slow_part_of_ramp_is_unaffected("lemniscate_ramp");
+fn lemniscate_ramp_compensation_gain_grows_with_speed() {
+    assert_gain_grows_with_speed("lemniscate_ramp");
 }
 
 #[test]
