@@ -15,7 +15,8 @@
 
 use quadzen_sim::control::RateCommand;
 use quadzen_sim::frames::{GRAVITY, Quat, Vec3};
-use quadzen_sim::plant::{Actuation, DragModel, NoiseParams, Plant, PlantParams, State, WindParams};
+use quadzen_sim::plant::{Actuation, DragModel, NoiseParams, Plant, PlantParams, RateLoopParams, State, WindParams};
+use quadzen_sim::scenario::Scenario;
 
 /// Forward-difference step for instantaneous derivatives, s.
 const H: f64 = 1e-6;
@@ -272,7 +273,7 @@ fn rate_step_time_constant(params: PlantParams, axis: usize) -> f64 {
 /// (docs/plant.md, (c)) with w'_des = 0 and ideal motors gives (1 + K_d) w' = K_p (w_des - w):
 /// a step's error decays with the time constant (1 + K_d) / K_p, 43.3 ms in roll and pitch
 /// (K_p 30, K_d 0.3) and 100 ms in yaw (K_p 10, K_d 0). The 1 kHz loop with a backward
-/// difference for w' shifts it by under 0.5 %; 2 % is allowed.
+/// difference for w' shifts it by under 1 % (measured 43.07 and 99.50 ms); 2 % is allowed.
 ///
 /// Catches: K_d removed (33.3 ms) or its sign flipped (23.3 ms), the rate loop's torque on
 /// the wrong rotors (roll/pitch/yaw arm or spin signs of mixer and body disagreeing: no decay).
@@ -599,4 +600,69 @@ fn reported_drag_and_thrust_are_those_the_dynamics_apply() {
     let (a, _) = derivatives(&mut plant);
     let err = (a - want).norm();
     assert!(err < 1e-4 * want.norm(), "dv/dt {a:?} against the reported forces {want:?}: |err| = {err:e}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// The `[plant]` keys
+// ---------------------------------------------------------------------------------------------
+
+/// A scenario with `plant` as its `[plant]` section.
+fn plant_of(plant: &str) -> PlantParams {
+    let text = format!(
+        "name = \"t\"\n[episode]\nduration = 1.0\n[trajectory]\nkind = \"circle\"\nradius = 1.8\nspeed = 4.0\n\
+         [plant]\n{plant}"
+    );
+    Scenario::from_toml(&text, "plant.toml").unwrap_or_else(|e| panic!("{e}")).plant().clone()
+}
+
+/// Every effect's `[plant]` key of docs/plant.md reaches the plant: from the `ideal` preset with
+/// every effect switched on at values neither preset has, and from the `realistic` preset with
+/// every effect switched off. The first case differs from `ideal` in every field, so a key the
+/// scenario dropped would leave the preset's value and fail the comparison.
+///
+/// Catches: a `[plant]` key parsed but not applied, so the scenario cannot switch its effect.
+#[test]
+fn every_plant_key_reaches_the_plant() {
+    let on = plant_of(
+        "preset = \"ideal\"\n\
+         drag = { dx = 0.3, dy = 0.2, dz = 0.1, kh = 0.02 }\n\
+         drag_model = \"rotor_speed\"\n\
+         torque_drag_a = [0.001, 0.002, 0.003]\n\
+         torque_drag_b = [0.0001, 0.0002, 0.0003]\n\
+         actuation = \"rotors\"\n\
+         motor_lag = true\n\
+         gyroscopic = true\n\
+         rate_loop = { rate_hz = 2000.0, kp = [20.0, 21.0, 5.0], kd = [0.2, 0.1, 0.05] }\n\
+         latency = 0.032\n\
+         noise = { position = 0.01, velocity = 0.02, attitude = 0.03, rate = 0.04 }\n\
+         wind = { mean = [1.0, -2.0, 0.5], gust_std = [0.5, 0.4, 0.3], gust_time_constant = 2.0 }\n",
+    );
+    let want = PlantParams {
+        drag: [0.3, 0.2, 0.1],
+        kh: 0.02,
+        drag_model: DragModel::RotorSpeed,
+        torque_drag_a: [0.001, 0.002, 0.003],
+        torque_drag_b: [0.0001, 0.0002, 0.0003],
+        actuation: Actuation::Rotors,
+        motor_lag: true,
+        gyroscopic: true,
+        rate_loop: RateLoopParams { rate_hz: 2000.0, kp: [20.0, 21.0, 5.0], kd: [0.2, 0.1, 0.05] },
+        latency: 0.032,
+        noise: NoiseParams { position: 0.01, velocity: 0.02, attitude: 0.03, rate: 0.04 },
+        wind: WindParams { mean: [1.0, -2.0, 0.5], gust_std: [0.5, 0.4, 0.3], gust_time_constant: 2.0 },
+        ..PlantParams::ideal()
+    };
+    assert_eq!(on, want, "ideal preset with every effect on");
+
+    let off = plant_of(
+        "preset = \"realistic\"\ndrag_model = \"constant\"\nactuation = \"ideal\"\nmotor_lag = false\ngyroscopic = false\n",
+    );
+    let want = PlantParams {
+        drag_model: DragModel::Constant,
+        actuation: Actuation::Ideal,
+        motor_lag: false,
+        gyroscopic: false,
+        ..PlantParams::realistic()
+    };
+    assert_eq!(off, want, "realistic preset with every switch off");
 }
