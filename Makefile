@@ -17,7 +17,7 @@ VPY := $(VENV)/bin/python
 # The client and the end-to-end tests use this build of the server.
 export QUADZEN_SERVER ?= $(BIN)
 
-.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench fmt vectors clean-cache
+.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench mutants fmt vectors clean-cache
 
 all: build
 
@@ -77,6 +77,12 @@ test-tools:
 
 bench:
 	$(CARGO) bench --locked -p quadzen-sim --bench control_step
+
+# Removes or flips each physical effect of the plant in turn and checks that the sim suite fails
+# (docs/checks.md#mutants). Slow, about two minutes a mutant, so not part of `make test`.
+# `make mutants MUTANTS="gyro wind"` runs only the mutants whose names contain those words.
+mutants:
+	$(PYTHON) server/sim/mutants.py $(MUTANTS)
 
 fmt:
 	$(CARGO) fmt --all

@@ -1,0 +1,367 @@
+#!/usr/bin/env python3
+"""Mutants of quadzen-sim's plant: every physical effect must be guarded by a test.
+
+Each mutant below removes one effect of the plant (docs/plant.md) or flips its sign with a
+one-line edit. The script copies the repository (without .git) to
+$CARGO_TARGET_DIR/mutants/quadzen, which builds into its own target directory,
+$CARGO_TARGET_DIR/mutants/target (cargo names a workspace's artifacts by their path inside the
+workspace, so a copy sharing the real tree's target directory would overwrite its builds and be
+taken for them). It checks that the unmutated suite passes in the copy, then for each mutant
+applies the edit to the copy, runs
+
+    cargo test --release --locked -p quadzen-sim --no-fail-fast
+
+and restores the file. A mutant the suite fails on is killed; one it passes survives. The
+script exits 0 only when every mutant was killed (1 if any survived, 2 if the baseline failed
+or a mutant is stale: its text is not found exactly once, or the mutated crate does not build).
+The real tree is never edited, so an interrupted run leaves nothing to restore.
+
+Slow: every mutant rebuilds the crate and its tests (about two minutes each on two cores; the
+first run also builds the dependencies into the copy's target directory), so it is
+`make mutants`, not part of `make test`. docs/checks.md#mutants says when to run it and
+how to add a mutant.
+
+    server/sim/mutants.py              # all mutants
+    server/sim/mutants.py --list       # the list, without running
+    server/sim/mutants.py gyro wind    # only mutants whose name contains one of the words
+
+Python 3 standard library only. CARGO_TARGET_DIR defaults to ~/.cache/quadzen/target, as in
+the Makefile.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+CRATE = Path("server/sim")
+CARGO_TEST = ["cargo", "test", "--release", "--locked", "-p", "quadzen-sim", "--no-fail-fast"]
+# A suite run takes seconds; a mutant that makes it hang is reported as killed by the timeout.
+TEST_TIMEOUT_SECS = 600
+BUILD_TIMEOUT_SECS = 1800
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """One edit: in `file` (relative to server/sim), `original` (which must occur exactly
+    once) becomes `replacement`, which removes or flips `effect`."""
+
+    name: str
+    file: str
+    original: str
+    replacement: str
+    effect: str
+
+
+RB = "src/plant/rigid_body.rs"
+PLANT = "src/plant/mod.rs"
+
+# One mutant per effect and way of breaking it, grouped as docs/plant.md lists the effects.
+# fmt: off
+MUTANTS = [
+    # Rotor drag, P (2), and the airspeed it acts on.
+    Mutant("drag-sign", RB, "-(r * (scale * drag.component_mul(v_air_body)))",
+           "r * (scale * drag.component_mul(v_air_body))", "rotor drag -R D R^T v, P (2): sign flipped"),
+    Mutant("drag-removed", RB, "c * z_b + drag_acceleration(&r, &v_air_body, u.drag, drag_scale);",
+           "c * z_b;", "rotor drag, P (2): removed"),
+    Mutant("drag-frame", RB, "-(r * (scale * drag.component_mul(v_air_body)))",
+           "-(scale * drag.component_mul(v_air_body))", "rotor drag, P (2): D v_body not rotated back to the world"),
+    Mutant("wind-sign", RB, "let v_air = x.v - u.wind;", "let v_air = x.v + u.wind;",
+           "wind (f): v + w instead of the airspeed v - w"),
+    Mutant("wind-ignored", RB, "let v_air = x.v - u.wind;", "let v_air = x.v;",
+           "wind (f): drag and v_h on the ground speed"),
+    Mutant("wind-mean-removed", "src/plant/wind.rs", "self.mean + self.gust", "self.gust",
+           "wind (f): the mean wind dropped"),
+    # Thrust model, P (5).
+    Mutant("kh-removed", RB, "let c = c + u.kh * v_h * v_h; // P (5)", "let c = c; // P (5)",
+           "thrust model k_h v_h^2, P (5): removed"),
+    Mutant("kh-sign", RB, "let c = c + u.kh * v_h * v_h; // P (5)", "let c = c - u.kh * v_h * v_h; // P (5)",
+           "thrust model k_h v_h^2, P (5): sign flipped"),
+    Mutant("kh-ground-speed", RB, "let v_h = v_air.dot(&(x_b + y_b));", "let v_h = x.v.dot(&(x_b + y_b));",
+           "thrust model, P (5): v_h on the ground speed, not the airspeed"),
+    Mutant("kh-world-horizontal", RB, "let v_h = v_air.dot(&(x_b + y_b));",
+           "let v_h = (v_air.x * v_air.x + v_air.y * v_air.y).sqrt();",
+           "thrust model, P (5): v_h as the world-horizontal speed (the public code's)"),
+    # Effect (a): drag grows with rotor speed.
+    Mutant("rotor-drag-scale-one", RB, "sqrt_thrust_sum / (4.0 * sqrt_f_hover)", "1.0",
+           "(a) rotor-speed drag: scale forced to 1"),
+    Mutant("rotor-drag-by-thrust", RB, "sqrt_sum += sqrt_f;", "sqrt_sum += fi / sqrt_f_hover;",
+           "(a) rotor-speed drag: scaled by thrust, not rotor speed"),
+    Mutant("rotor-drag-collective", RB, "DragModel::RotorSpeed => rotor_speed_drag_scale(sqrt_sum, *sqrt_f_hover),",
+           "DragModel::RotorSpeed => rotor_speed_drag_scale(4.0 * (total / 4.0).sqrt(), *sqrt_f_hover),",
+           "(a) rotor-speed drag: from the mean thrust, not each rotor's speed"),
+    Mutant("constant-drag-scaled", RB, "DragModel::Constant => 1.0,",
+           "DragModel::Constant => rotor_speed_drag_scale(sqrt_sum, *sqrt_f_hover),",
+           "(a) constant drag model scaled by rotor speed"),
+    # Effect (b): rotors, motor lag, limits.
+    Mutant("motor-lag-removed", PLANT,
+           "let motor_tau = if self.params.motor_lag { vehicle.motor_time_constant } else { 0.0 };",
+           "let motor_tau = 0.0;", "(b) motor lag: removed"),
+    Mutant("motor-lag-slow", RB, "f_dot[i] = (f_cmd[i] - f[i]) / motor_tau;",
+           "f_dot[i] = (f_cmd[i] - f[i]) / (2.0 * motor_tau);", "(b) motor lag: twice the time constant"),
+    Mutant("rotor-max-removed", "src/plant/mixer.rs", "f_max: vehicle.rotor_thrust_max(),", "f_max: f64::MAX,",
+           "(b) rotor thrust limit f_max removed"),
+    Mutant("rotor-idle-removed", "src/plant/mixer.rs", "f_min: vehicle.rotor_thrust_min,", "f_min: 0.0,",
+           "(b) rotor idle thrust f_min removed"),
+    Mutant("roll-arm-sign", RB, "tau.x += SIGN_Y[i] * ly * fi;", "tau.x -= SIGN_Y[i] * ly * fi;",
+           "(b) roll torque of the rotors: sign flipped"),
+    Mutant("pitch-arm-sign", RB, "tau.y -= SIGN_X[i] * lx * fi;", "tau.y += SIGN_X[i] * lx * fi;",
+           "(b) pitch torque of the rotors: sign flipped"),
+    Mutant("yaw-moment-sign", RB, "tau.z += SPIN[i] * kappa * fi;", "tau.z -= SPIN[i] * kappa * fi;",
+           "(b) rotor yaw moment kappa f: sign flipped"),
+    Mutant("yaw-moment-removed", RB, "tau.z += SPIN[i] * kappa * fi;", "tau.z += 0.0 * kappa * fi;",
+           "(b) rotor yaw moment kappa f: removed"),
+    # Effect (c): rate loop and mixer.
+    Mutant("rate-loop-kd-sign", "src/plant/rate_loop.rs", "self.kd.component_mul(&(cmd.w_dot_des - w_dot))",
+           "self.kd.component_mul(&(w_dot - cmd.w_dot_des))", "(c) rate loop K_d term: sign flipped"),
+    Mutant("rate-loop-kd-removed", "src/plant/rate_loop.rs", "self.kd.component_mul(&(cmd.w_dot_des - w_dot))",
+           "0.0 * self.kd.component_mul(&(cmd.w_dot_des - w_dot))", "(c) rate loop K_d term: removed"),
+    Mutant("rate-loop-ff-removed", "src/plant/rate_loop.rs", "(cmd.w_dot_des - w_dot)) + cmd.w_dot_des;",
+           "(cmd.w_dot_des - w_dot));", "(c) rate loop feed-forward of w'_des: removed"),
+    Mutant("rate-loop-euler-removed", "src/plant/rate_loop.rs",
+           "inertia.component_mul(&acc) + w.cross(&inertia.component_mul(w))", "inertia.component_mul(&acc)",
+           "(c) rate loop w x J w: removed"),
+    Mutant("ideal-loop-ff-removed", "src/plant/rate_loop.rs", "(cmd.w_des - w)) + cmd.w_dot_des))",
+           "(cmd.w_des - w))))", "(c) ideal rate loop feed-forward of w'_des: removed"),
+    Mutant("ideal-loop-euler-removed", "src/plant/rate_loop.rs",
+           "cmd.w_dot_des)) + w.cross(&inertia.component_mul(w))", "cmd.w_dot_des))",
+           "(c) ideal rate loop w x J w: removed"),
+    Mutant("mixer-rp-scaling-removed", "src/plant/mixer.rs", "if hi - lo > span {", "if false {",
+           "(c) mixer: roll and pitch not scaled into range (priority lost)"),
+    Mutant("mixer-collective-unclamped", "src/plant/mixer.rs",
+           "let base = (thrust / 4.0).clamp(self.f_min - lo, (self.f_max - hi).max(self.f_min - lo));",
+           "let base = thrust / 4.0;", "(c) mixer: collective not given up before roll and pitch"),
+    Mutant("mixer-yaw-unclamped", "src/plant/mixer.rs",
+           "let tau_z = if tau_z_lo <= tau_z_hi { tau.z.clamp(tau_z_lo, tau_z_hi) } else { 0.0 };",
+           "let tau_z = tau.z;", "(c) mixer: yaw not given up first"),
+    # P (3), (4): the rigid body.
+    Mutant("attitude-world-rates", RB, "(q * Quaternion::from_parts(0.0, x.w))",
+           "(Quaternion::from_parts(0.0, x.w) * q)", "P (3): body rates integrated as world rates"),
+    Mutant("euler-torque-removed", RB, "- x.w.cross(&u.inertia.component_mul(&x.w))", "",
+           "P (4) w x J w: removed"),
+    Mutant("euler-torque-sign", RB, "- x.w.cross(&u.inertia.component_mul(&x.w))",
+           "+ x.w.cross(&u.inertia.component_mul(&x.w))", "P (4) w x J w: sign flipped"),
+    Mutant("gyro-sign", RB, "        - tau_g\n", "        + tau_g\n", "gyroscopic torque tau_g, P (4): sign flipped"),
+    Mutant("gyro-off", PLANT, "gyro: self.params.gyroscopic.then_some(", "gyro: false.then_some(",
+           "gyroscopic torque tau_g, P (4): removed"),
+    Mutant("gyro-spin-swapped", RB, "signed_sqrt_sum -= SPIN[i] * sqrt_f;", "signed_sqrt_sum += SPIN[i] * sqrt_f;",
+           "gyroscopic torque, P (4): rotor spin directions swapped"),
+    Mutant("torque-a-sign", RB, "- u.a.component_mul(&v_air_body)", "+ u.a.component_mul(&v_air_body)",
+           "P (4) A R^T v: sign flipped"),
+    Mutant("torque-b-sign", RB, "- u.b.component_mul(&x.w))", "+ u.b.component_mul(&x.w))",
+           "P (4) B w: sign flipped"),
+    # Effect (d): latency.
+    Mutant("latency-removed", "src/plant/latency.rs", "self.pending.push_back((t + self.delay, cmd));",
+           "self.pending.push_back((t, cmd));", "(d) latency: removed"),
+    Mutant("latency-halved", "src/plant/latency.rs", "self.pending.push_back((t + self.delay, cmd));",
+           "self.pending.push_back((t + 0.5 * self.delay, cmd));", "(d) latency: halved"),
+    # Effect (e): estimate noise.
+    Mutant("noise-position-removed", "src/plant/noise.rs", "est.p += noise.position * normal3(rng);",
+           "est.p += 0.0 * noise.position * normal3(rng);", "(e) position noise: removed"),
+    Mutant("noise-velocity-swapped", "src/plant/noise.rs", "est.v += noise.velocity * normal3(rng);",
+           "est.v += noise.position * normal3(rng);", "(e) velocity noise with the position's deviation"),
+    Mutant("noise-attitude-removed", "src/plant/noise.rs", "noise.attitude * normal3(rng)",
+           "0.0 * noise.attitude * normal3(rng)", "(e) attitude noise: removed"),
+    Mutant("noise-rate-removed", "src/plant/noise.rs", "est.w += noise.rate * normal3(rng);",
+           "est.w += 0.0 * noise.rate * normal3(rng);", "(e) rate noise: removed"),
+    # Effect (f): gusts.
+    Mutant("gusts-not-advanced", PLANT, "self.wind.advance(dt, &mut self.rng_wind);", "",
+           "(f) gusts frozen at their first draw"),
+    Mutant("gusts-start-at-zero", "src/plant/wind.rs",
+           "if self.has_gusts() { self.std.component_mul(&normal3(rng)) } else { Vec3::zeros() }",
+           "Vec3::zeros()", "(f) gusts not drawn from their stationary distribution at a reset"),
+    Mutant("gusts-variance", "src/plant/wind.rs", "let k = (1.0 - phi * phi).sqrt();", "let k = 1.0 - phi;",
+           "(f) gust discretisation: wrong stationary variance"),
+    Mutant("gusts-time-constant", "src/plant/wind.rs", "let phi = (-dt / self.tau).exp();",
+           "let phi = (-2.0 * dt / self.tau).exp();", "(f) gust time constant halved"),
+    # What the plant reports (StepRecord::drag and ::c, read by the viewer and identification).
+    Mutant("reported-drag-wind-sign", PLANT, "r.transpose() * (self.state.v - self.wind.velocity());",
+           "r.transpose() * (self.state.v + self.wind.velocity());", "reported drag: v + w"),
+    Mutant("reported-drag-scale-one", PLANT, "let scale = match (self.params.actuation, self.params.drag_model) {",
+           "let scale = match (self.params.actuation, DragModel::Constant) {",
+           "reported drag: rotor-speed scale forced to 1"),
+    Mutant("reported-thrust-kh-removed", PLANT, "produced + self.params.kh * v_h * v_h", "produced",
+           "reported thrust: k_h v_h^2 left out"),
+    # The `[plant]` keys that switch the effects on (docs/plant.md), as a scenario gives them.
+    Mutant("key-drag-model-dropped", "src/scenario/schema.rs", "p.drag_model = x;", "let _ = x;",
+           "[plant] drag_model ignored"),
+    Mutant("key-motor-lag-dropped", "src/scenario/schema.rs", "p.motor_lag = x;", "let _ = x;",
+           "[plant] motor_lag ignored"),
+    Mutant("key-gyroscopic-dropped", "src/scenario/schema.rs", "p.gyroscopic = x;", "let _ = x;",
+           "[plant] gyroscopic ignored"),
+    Mutant("key-latency-dropped", "src/scenario/schema.rs", "p.latency = x;", "let _ = x;",
+           "[plant] latency ignored"),
+    Mutant("key-noise-dropped", "src/scenario/schema.rs", "p.noise = x;", "let _ = x;",
+           "[plant] noise ignored"),
+    Mutant("key-wind-dropped", "src/scenario/schema.rs", "p.wind = x;", "let _ = x;",
+           "[plant] wind ignored"),
+    # Integration.
+    Mutant("rk4-second-stage", PLANT, "rigid_body::derivative(&x0.add_scaled(&k1, 0.5 * dt), &inputs);",
+           "rigid_body::derivative(&x0.add_scaled(&k1, 0.0), &inputs);", "RK4: second stage at the step's start"),
+]
+# fmt: on
+
+STATUS_KILLED = "killed"
+STATUS_SURVIVED = "SURVIVED"
+STATUS_STALE = "STALE"
+
+
+def repo_root() -> Path:
+    return Path(__file__).resolve().parents[2]
+
+
+def target_dir() -> Path:
+    env = os.environ.get("CARGO_TARGET_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "quadzen" / "target"
+
+
+def copy_repo(src: Path, dst: Path) -> None:
+    """A fresh copy of the repository. Files get new mtimes (shutil.copy, not copy2), so
+    cargo never takes a previous run's mutated build for the restored source."""
+    if dst.exists():
+        shutil.rmtree(dst)
+    ignore = shutil.ignore_patterns(".git", "target", "__pycache__", "*.egg-info", ".venv", "out", "runs")
+    shutil.copytree(src, dst, ignore=ignore, copy_function=shutil.copy)
+
+
+def mutants_dir() -> Path:
+    """Where the copy and its own target directory live."""
+    return target_dir() / "mutants"
+
+
+def run(cmd: list[str], cwd: Path, timeout: int) -> tuple[int | None, str]:
+    """Runs `cmd` in the copy `cwd`, building into the copy's own target directory; returns
+    (exit code or None on timeout, combined output)."""
+    env = dict(os.environ, CARGO_TARGET_DIR=str(mutants_dir() / "target"), CARGO_TERM_COLOR="never")
+    # A session of its own, so that a timeout ends cargo and the test binary it runs.
+    with subprocess.Popen(
+        cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True
+    ) as p:
+        try:
+            out, _ = p.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            out, _ = p.communicate()
+            return None, out
+    return p.returncode, out
+
+
+def failed_tests(output: str) -> list[str]:
+    """Names of the tests the output reports as failed, with their test binary."""
+    names = []
+    binary = "?"
+    for line in output.splitlines():
+        m = re.match(r"\s*Running (?:unittests )?(\S+)", line)
+        if m:
+            binary = Path(m.group(1)).stem
+        m = re.match(r"test (\S+) \.\.\. FAILED", line)
+        if m:
+            names.append(f"{binary}::{m.group(1)}")
+    return names
+
+
+def check_text(m: Mutant, root: Path) -> str | None:
+    """Why `m` cannot be applied in `root`, or None."""
+    path = root / CRATE / m.file
+    if not path.is_file():
+        return f"{CRATE / m.file} does not exist"
+    count = path.read_text().count(m.original)
+    if count != 1:
+        return f"original text found {count} times in {CRATE / m.file}, want exactly once"
+    return None
+
+
+def try_mutant(m: Mutant, root: Path) -> tuple[str, str]:
+    """Applies `m` in the copy `root`, runs the suite, restores the file. Returns (status,
+    detail)."""
+    why = check_text(m, root)
+    if why:
+        return STATUS_STALE, why
+    path = root / CRATE / m.file
+    text = path.read_text()
+    path.write_text(text.replace(m.original, m.replacement, 1))
+    try:
+        code, out = run([*CARGO_TEST, "--no-run"], root, BUILD_TIMEOUT_SECS)
+        if code != 0:
+            errors = [line for line in out.splitlines() if line.startswith("error")]
+            return STATUS_STALE, "mutated crate does not build: " + ("; ".join(errors[:2]) or f"exit {code}")
+        code, out = run(CARGO_TEST, root, TEST_TIMEOUT_SECS)
+        if code is None:
+            return STATUS_KILLED, f"suite timed out after {TEST_TIMEOUT_SECS} s"
+        if code == 0:
+            return STATUS_SURVIVED, "the whole suite passed"
+        tests = failed_tests(out)
+        return STATUS_KILLED, ", ".join(tests) if tests else f"suite failed (exit {code})"
+    finally:
+        path.write_text(text)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("words", nargs="*", help="run only mutants whose name contains one of these")
+    parser.add_argument("--list", action="store_true", help="list the mutants and check their text, run nothing")
+    args = parser.parse_args()
+
+    names = [m.name for m in MUTANTS]
+    duplicates = {n for n in names if names.count(n) > 1}
+    if duplicates:
+        print(f"duplicate mutant names: {sorted(duplicates)}", file=sys.stderr)
+        return 2
+    chosen = [m for m in MUTANTS if not args.words or any(w in m.name for w in args.words)]
+    if not chosen:
+        print(f"no mutant matches {args.words}", file=sys.stderr)
+        return 2
+
+    root = repo_root()
+    if args.list:
+        stale = 0
+        for m in chosen:
+            why = check_text(m, root)
+            stale += why is not None
+            print(f"{m.name:28} {m.file:26} {m.effect}" + (f"  [STALE: {why}]" if why else ""))
+        return 2 if stale else 0
+
+    copy = mutants_dir() / "quadzen"
+    print(f"copying {root} to {copy}", flush=True)
+    copy_repo(root, copy)
+
+    print("baseline: the unmutated suite must pass ...", flush=True)
+    start = time.monotonic()
+    code, out = run(CARGO_TEST, copy, BUILD_TIMEOUT_SECS)
+    if code != 0:
+        print(out[-4000:])
+        print("baseline failed: fix the suite before judging mutants", file=sys.stderr)
+        return 2
+    print(f"baseline passed ({time.monotonic() - start:.0f} s)", flush=True)
+
+    results = []
+    for i, m in enumerate(chosen, 1):
+        start = time.monotonic()
+        status, detail = try_mutant(m, copy)
+        secs = time.monotonic() - start
+        results.append((m, status, detail))
+        print(f"[{i}/{len(chosen)}] {status:8} {m.name:28} ({secs:.0f} s) {m.effect}\n    {detail}", flush=True)
+
+    survived = [m for m, s, _ in results if s == STATUS_SURVIVED]
+    stale = [m for m, s, _ in results if s == STATUS_STALE]
+    killed = len(results) - len(survived) - len(stale)
+    print(f"\n{killed} of {len(results)} mutants killed, {len(survived)} survived, {len(stale)} stale")
+    for m in survived:
+        print(f"  survived: {m.name}: {m.effect} ({CRATE / m.file})")
+    for m in stale:
+        print(f"  stale:    {m.name}: {m.effect} ({CRATE / m.file})")
+    if stale:
+        return 2
+    return 1 if survived else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
