@@ -146,6 +146,18 @@ mod tests {
         assert!(got.z < tau.z, "yaw gives: {got:?}");
     }
 
+    /// A roll and pitch demand the rotors cannot give is scaled down as a whole: the torque
+    /// keeps its direction (roll to pitch), rather than being clipped rotor by rotor.
+    #[test]
+    fn an_infeasible_roll_pitch_demand_is_scaled_keeping_its_direction() {
+        let m = mixer();
+        let tau = Vec3::new(3.0, 1.0, 0.0);
+        let f = m.mix(2.0 * (m.f_min + m.f_max), &tau);
+        let (_, got) = m.unmix(&f);
+        assert!(got.x > 0.0 && got.x < tau.x, "roll scaled down: {got:?}");
+        assert!((got.y / got.x - tau.y / tau.x).abs() < 1e-9, "direction kept: {got:?}");
+    }
+
     #[test]
     fn collective_gives_before_roll_and_pitch() {
         let m = mixer();
