@@ -182,6 +182,18 @@ MUTANTS = [
            "(f) gust discretisation: wrong stationary variance"),
     Mutant("gusts-time-constant", "src/plant/wind.rs", "let phi = (-dt / self.tau).exp();",
            "let phi = (-2.0 * dt / self.tau).exp();", "(f) gust time constant halved"),
+    # The mass the controller believes against the true one (`[controller] mass`, mass_scale).
+    Mutant("mixer-true-mass", PLANT, "self.rotor_cmd = self.mixer.mix(self.model_mass * cmd.c_cmd, &tau);",
+           "self.rotor_cmd = self.mixer.mix(vehicle.mass * cmd.c_cmd, &tau);",
+           "thrust mapping with the true mass: the controller knows it"),
+    Mutant("ideal-true-mass", PLANT, "cmd: RateCommand { c_cmd: self.produced(cmd.c_cmd), ..cmd },", "cmd,",
+           "ideal actuation with the true mass: the controller knows it"),
+    Mutant("mass-scale-drag-kept", "src/plant/params.rs", "self.drag.iter_mut().for_each(|d| *d *= drag);", "",
+           "mass scale: mass-normalised drag kept, so the drag force grows with the mass"),
+    Mutant("mass-scale-rotors-scaled", "src/plant/params.rs", "self.vehicle.thrust_to_weight /= k;", "",
+           "mass scale: the rotor thrust limit grows with the mass"),
+    Mutant("key-controller-mass-dropped", "src/scenario/schema.rs", "mass: self.mass,", "mass: None,",
+           "[controller] mass ignored"),
     # What the plant reports (StepRecord::drag and ::c, read by the viewer and identification).
     Mutant("reported-drag-wind-sign", PLANT, "r.transpose() * (self.state.v - self.wind.velocity());",
            "r.transpose() * (self.state.v + self.wind.velocity());", "reported drag: v + w"),
@@ -245,12 +257,22 @@ def run(cmd: list[str], cwd: Path, timeout: int) -> tuple[int | None, str]:
     with subprocess.Popen(
         cmd, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True
     ) as p:
+        # The child's own session does not get the terminal's ^C nor a kill of this script's
+        # group: end it here too, or a stopped run leaves cargo building in the background.
+        def end_child(signum: int, _frame: object) -> None:
+            os.killpg(p.pid, signal.SIGKILL)
+            raise SystemExit(128 + signum)
+
+        previous = {s: signal.signal(s, end_child) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             out, _ = p.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
             os.killpg(p.pid, signal.SIGKILL)
             out, _ = p.communicate()
             return None, out
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
     return p.returncode, out
 
 

@@ -45,6 +45,9 @@ pub struct Flight {
     control_dt: f64,
     crash: CrashLimits,
     crashed: Option<Crash>,
+    /// The plant's mass as built, kg: what the controller believes when its `mass` is unset,
+    /// and what a randomised plant (`set_plant`) is measured against.
+    nominal_mass: f64,
 }
 
 impl Flight {
@@ -56,14 +59,23 @@ impl Flight {
         control_hz: f64,
         crash: CrashLimits,
     ) -> Self {
-        Self {
+        let nominal_mass = plant.vehicle.mass;
+        let mut flight = Self {
             plant: Plant::new(plant),
             controller: Controller::new(controller),
             reference,
             control_dt: 1.0 / control_hz,
             crash,
             crashed: None,
-        }
+            nominal_mass,
+        };
+        flight.plant.set_model_mass(flight.model_mass());
+        flight
+    }
+
+    /// The mass the controller believes, kg.
+    pub fn model_mass(&self) -> f64 {
+        self.controller.params().mass.unwrap_or(self.nominal_mass)
     }
 
     /// Starts at t = 0 exactly on the reference: position, velocity, attitude, rates and rotor
@@ -87,6 +99,7 @@ impl Flight {
     /// Replaces the controller's parameters.
     pub fn set_controller(&mut self, params: ControllerParams) {
         self.controller = Controller::new(params);
+        self.plant.set_model_mass(self.model_mass());
     }
 
     /// Simulated time, s.
@@ -139,9 +152,11 @@ impl Flight {
     }
 
     /// Replaces the plant's parameters (for domain randomisation); takes effect at the next
-    /// `reset`.
+    /// `reset`. The controller keeps believing the mass it did: a randomised mass is a
+    /// mismatch it must reject.
     pub fn set_plant(&mut self, params: PlantParams) {
         self.plant = Plant::new(params);
+        self.plant.set_model_mass(self.model_mass());
     }
 
     /// The controller.

@@ -152,7 +152,7 @@ fn full_files() -> Vec<ScenarioFile> {
         episode: EpisodeSpec { duration: Some(1.0), loops: Some(1.0), warmup: Some(1.0), warmup_loops: Some(1.0) },
         vehicle: VehicleParams::default(),
         plant: plant.clone(),
-        controller: ControllerSpec::default(),
+        controller: ControllerSpec { mass: Some(0.61), ..ControllerSpec::default() },
         trajectory,
         heading,
         crash: CrashLimits::default(),

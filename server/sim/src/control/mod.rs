@@ -76,11 +76,15 @@ pub struct ControllerParams {
     /// start-sampled feed-forward lags by half a period (a first-order error that open-loop
     /// flight integrates: 0.2 m over 10 s at 1 kHz, against 0.1 mm at the midpoint).
     pub rate_feedforward_midpoint: bool,
+    /// The vehicle mass the controller believes, kg: its mass-normalised thrust command
+    /// becomes rotor thrust as `mass * c_cmd` on board. `None` is the plant's nominal mass (the
+    /// scenario's, before randomisation), so a randomised or mistyped mass is a real mismatch.
+    pub mass: Option<f64>,
 }
 
 impl Default for ControllerParams {
     fn default() -> Self {
-        Self { drag: DragCoefficients::NONE, gains: Gains::default(), rate_feedforward_midpoint: true }
+        Self { drag: DragCoefficients::NONE, gains: Gains::default(), rate_feedforward_midpoint: true, mass: None }
     }
 }
 

@@ -17,7 +17,7 @@ fn draw(rng: &mut ChaCha8Rng, range: Option<[f64; 2]>) -> Option<f64> {
 pub(crate) fn plant(base: &PlantParams, r: &Randomize, rng: &mut ChaCha8Rng) -> PlantParams {
     let mut p = base.clone();
     if let Some(k) = draw(rng, r.mass_scale) {
-        p.vehicle.mass *= k;
+        p.scale_mass(k);
     }
     if let Some(k) = draw(rng, r.drag_scale) {
         p.drag.iter_mut().for_each(|d| *d *= k);

@@ -57,6 +57,8 @@ pub struct Plant {
     rotor_cmd: [f64; 4],
     /// The command in effect during the last physics step.
     active_cmd: RateCommand,
+    /// The mass the flight controller believes when it turns c_cmd into thrust, kg.
+    model_mass: f64,
 }
 
 impl Plant {
@@ -79,6 +81,7 @@ impl Plant {
             torque_b: Vec3::from(params.torque_drag_b),
             rotor_cmd: [hover; 4],
             active_cmd: RateCommand::default(),
+            model_mass: params.vehicle.mass,
             params,
         }
     }
@@ -95,6 +98,20 @@ impl Plant {
         self.active_cmd = cmd;
         self.rate_loop.reset();
         self.rotor_cmd = state.rotor_thrust;
+    }
+
+    /// Sets the mass the on-board thrust mapping assumes, kg: a command c_cmd asks the rotors
+    /// for `model_mass * c_cmd` newtons, whatever the vehicle really weighs. Default the true
+    /// mass; a different one is the model-vs-plant mass mismatch of a payload or a wrong scale.
+    pub fn set_model_mass(&mut self, model_mass: f64) {
+        self.model_mass = model_mass;
+    }
+
+    /// The thrust the on-board mapping makes of the mass-normalised command `c_cmd`, as the
+    /// true mass-normalised thrust, m/s^2.
+    fn produced(&self, c_cmd: f64) -> f64 {
+        // The ratio first: exactly 1 without a mismatch, so the ideal plant stays bit-identical.
+        c_cmd * (self.model_mass / self.params.vehicle.mass)
     }
 
     /// The parameters.
@@ -143,7 +160,7 @@ impl Plant {
         let v_air = self.state.v - self.wind.velocity();
         let v_h = v_air.dot(&(r.column(0) + r.column(1)));
         let produced = match self.params.actuation {
-            Actuation::Ideal => self.active_cmd.c_cmd,
+            Actuation::Ideal => self.produced(self.active_cmd.c_cmd),
             Actuation::Rotors => self.state.rotor_thrust.iter().sum::<f64>() / self.params.vehicle.mass,
         };
         produced + self.params.kh * v_h * v_h
@@ -158,7 +175,7 @@ impl Plant {
     /// thrust and the torque `J w' + w x J w` (A, B and tau_g neglected).
     pub fn trimmed_rotors(&self, w: &Vec3, cmd: &RateCommand) -> [f64; 4] {
         let tau = self.inertia.component_mul(&cmd.w_dot_des) + w.cross(&self.inertia.component_mul(w));
-        self.mixer.mix(self.params.vehicle.mass * cmd.c_cmd, &tau)
+        self.mixer.mix(self.model_mass * cmd.c_cmd, &tau)
     }
 
     /// Sends a command now; it takes effect after the plant's latency.
@@ -182,10 +199,13 @@ impl Plant {
         self.active_cmd = cmd;
         let vehicle = &self.params.vehicle;
         let actuation = match self.params.actuation {
-            Actuation::Ideal => rigid_body::Actuation::Ideal { cmd, kp: Vec3::from(self.params.rate_loop.kp) },
+            Actuation::Ideal => rigid_body::Actuation::Ideal {
+                cmd: RateCommand { c_cmd: self.produced(cmd.c_cmd), ..cmd },
+                kp: Vec3::from(self.params.rate_loop.kp),
+            },
             Actuation::Rotors => {
                 let tau = self.rate_loop.torque(&cmd, &self.state.w, &self.inertia, dt);
-                self.rotor_cmd = self.mixer.mix(vehicle.mass * cmd.c_cmd, &tau);
+                self.rotor_cmd = self.mixer.mix(self.model_mass * cmd.c_cmd, &tau);
                 let motor_tau = if self.params.motor_lag { vehicle.motor_time_constant } else { 0.0 };
                 if motor_tau <= 0.0 {
                     self.state.rotor_thrust = self.rotor_cmd;

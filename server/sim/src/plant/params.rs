@@ -179,6 +179,22 @@ impl PlantParams {
         }
     }
 
+    /// The same vehicle carrying `k` times its mass (a payload, a heavier battery). Rotors and
+    /// air are unchanged: the rotor thrust limits in newtons stay, and the drag forces too, so
+    /// the mass-normalised D of P (2) and k_h of P (5) shrink by k. Rotor-speed drag is given at
+    /// hover, where the heavier vehicle's rotors turn sqrt(k) times faster (f = k_f Omega^2),
+    /// so its D shrinks by sqrt(k) only. The inertia is kept.
+    pub fn scale_mass(&mut self, k: f64) {
+        self.vehicle.mass *= k;
+        self.vehicle.thrust_to_weight /= k;
+        let drag = match self.drag_model {
+            DragModel::Constant => 1.0 / k,
+            DragModel::RotorSpeed => 1.0 / k.sqrt(),
+        };
+        self.drag.iter_mut().for_each(|d| *d *= drag);
+        self.kh /= k;
+    }
+
     /// Checks the vehicle and every effect against its range (`scenario::bounds`), and that
     /// motor lag and gyroscopic torque come with rotors.
     pub(crate) fn validate(&self) -> Result<(), Invalid> {

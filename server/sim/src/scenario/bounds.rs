@@ -193,6 +193,7 @@ pub(crate) const CONTROLLER_DX: Bound = Bound::closed("controller.drag.dx", "a d
 pub(crate) const CONTROLLER_DY: Bound = Bound::closed("controller.drag.dy", "a drag coefficient", "1/s", -10.0, 10.0);
 pub(crate) const CONTROLLER_DZ: Bound = Bound::closed("controller.drag.dz", "a drag coefficient", "1/s", -10.0, 10.0);
 pub(crate) const CONTROLLER_KH: Bound = Bound::closed("controller.drag.kh", "a thrust coefficient", "1/m", -1.0, 1.0);
+pub(crate) const CONTROLLER_MASS: Bound = Bound::closed("controller.mass", "a mass", "kg", 0.01, 100.0);
 pub(crate) const KP_XY: Bound = Bound::closed("controller.gains.kp_xy", "a gain", "1/s^2", 0.0, 1000.0);
 pub(crate) const KD_XY: Bound = Bound::closed("controller.gains.kd_xy", "a gain", "1/s", 0.0, 100.0);
 pub(crate) const KP_Z: Bound = Bound::closed("controller.gains.kp_z", "a gain", "1/s^2", 0.0, 1000.0);
@@ -299,6 +300,7 @@ pub const BOUNDS: &[Bound] = &[
     CONTROLLER_DY,
     CONTROLLER_DZ,
     CONTROLLER_KH,
+    CONTROLLER_MASS,
     KP_XY,
     KD_XY,
     KP_Z,

@@ -200,6 +200,9 @@ pub struct ControllerSpec {
     pub gains: Gains,
     /// Sample the rate feed-forward mid-period (`ControllerParams::rate_feedforward_midpoint`).
     pub rate_feedforward_midpoint: bool,
+    /// The mass the controller believes, kg (`ControllerParams::mass`); default the plant's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mass: Option<f64>,
 }
 
 impl Default for ControllerSpec {
@@ -210,6 +213,7 @@ impl Default for ControllerSpec {
             rate_hz: 55.0,
             gains: Gains::default(),
             rate_feedforward_midpoint: true,
+            mass: None,
         }
     }
 }
@@ -313,6 +317,9 @@ impl ControllerSpec {
             ));
         }
         self.drag.validate()?;
+        if let Some(m) = self.mass {
+            b::CONTROLLER_MASS.check(m)?;
+        }
         self.gains.validate()
     }
 
@@ -323,6 +330,7 @@ impl ControllerSpec {
             drag: self.variant.drag(self.drag),
             gains: self.gains,
             rate_feedforward_midpoint: self.rate_feedforward_midpoint,
+            mass: self.mass,
         }
     }
 }
