@@ -4,6 +4,7 @@
 use crate::control::{ControlOutput, Controller, ControllerParams, Estimate, RateCommand};
 use crate::crash::{Crash, CrashLimits};
 use crate::frames::{Quat, Vec3};
+use crate::initial::InitialOffset;
 use crate::plant::{Plant, PlantParams, State};
 use crate::trajectory::{FlatOutput, Reference};
 
@@ -48,6 +49,8 @@ pub struct Flight {
     /// The plant's mass as built, kg: what the controller believes when its `mass` is unset,
     /// and what a randomised plant (`set_plant`) is measured against.
     nominal_mass: f64,
+    /// The start relative to the reference, drawn at every reset.
+    initial: InitialOffset,
 }
 
 impl Flight {
@@ -68,6 +71,7 @@ impl Flight {
             crash,
             crashed: None,
             nominal_mass,
+            initial: InitialOffset::default(),
         };
         flight.plant.set_model_mass(flight.model_mass());
         flight
@@ -78,16 +82,31 @@ impl Flight {
         self.controller.params().mass.unwrap_or(self.nominal_mass)
     }
 
-    /// Starts at t = 0 exactly on the reference: position, velocity, attitude, rates and rotor
-    /// thrusts are those the reference asks for. `seed` seeds noise and wind.
+    /// Starts at t = 0 on the reference: position, velocity, attitude, rates and rotor thrusts
+    /// are those the reference asks for, plus the `[initial]` offset drawn for `seed`. `seed`
+    /// seeds noise and wind too. The rotors are trimmed to the reference's command, which is
+    /// the one in effect until the first command arrives.
     pub fn reset(&mut self, seed: u64) {
         let flat = self.reference.sample(0.0);
         let ff = crate::control::reference_inputs(&flat, &self.controller.params().drag, &Vec3::x(), &Vec3::z());
         let cmd = RateCommand { c_cmd: ff.c_cmd, w_des: ff.w_body, w_dot_des: ff.w_dot_body };
         let mut state = State { p: flat.p, v: flat.v, q: ff.q_world_from_body, w: ff.w_body, rotor_thrust: [0.0; 4] };
+        if !self.initial.is_zero() {
+            let d = self.initial.draw(seed);
+            state.p += d.p;
+            state.v += d.v;
+            state.q *= d.q;
+            state.w += d.w;
+        }
         state.rotor_thrust = self.plant.trimmed_rotors(&state.w, &cmd);
         self.plant.reset(state, 0.0, cmd, seed);
         self.crashed = None;
+    }
+
+    /// Sets where the flight starts relative to the reference; takes effect at the next
+    /// `reset`.
+    pub fn set_initial(&mut self, initial: InitialOffset) {
+        self.initial = initial;
     }
 
     /// Replaces the reference (for example with a new random trajectory); takes effect at

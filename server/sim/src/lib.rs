@@ -30,7 +30,7 @@
 //! - [`render`]: software frames of a flight (`rgb_array`).
 //!
 //! Every item has one path: the modules above are public with curated contents, and the small
-//! ones (crash, flight, metrics, report, vehicle) are private with their items here.
+//! ones (crash, flight, initial, metrics, report, vehicle) are private with their items here.
 
 pub mod control;
 pub mod env;
@@ -42,12 +42,14 @@ pub mod trajectory;
 
 mod crash;
 mod flight;
+mod initial;
 mod metrics;
 mod report;
 mod vehicle;
 
 pub use crash::{Crash, CrashLimits};
 pub use flight::{Flight, StepRecord};
+pub use initial::InitialOffset;
 pub use metrics::{SPEED_BIN_WIDTH, SpeedBins, TrackingStats, TrackingSummary};
 pub use report::{FlightReport, fly};
 pub use vehicle::VehicleParams;

@@ -11,7 +11,7 @@ use quadzen_sim::scenario::bounds::{self, BOUNDS, Bound, LENGTHS, LIMITS};
 use quadzen_sim::scenario::{ControllerSpec, EpisodeSpec, PlantPreset, PlantSpec, ScenarioFile};
 use quadzen_sim::scenario::{EnvSpec, Randomize};
 use quadzen_sim::trajectory::{CircleSpec, HeadingSpec, HoverSpec, LemniscateSpec, PathSpec, RampSpec, RandomSpec};
-use quadzen_sim::{CrashLimits, VehicleParams, scenario::Scenario};
+use quadzen_sim::{CrashLimits, InitialOffset, VehicleParams, scenario::Scenario};
 
 // ---------------------------------------------------------------------------------------------
 // Scenario text helpers
@@ -55,6 +55,8 @@ fn base_for(key: &str) -> String {
     match key {
         "episode.loops" | "episode.warmup_loops" => CIRCLE.replace("duration = 1.0", "loops = 2\nwarmup_loops = 1"),
         "trajectory.position" => trajectory("kind = \"hover\"\n"),
+        // A start may not lie beyond the crash limit on the position error (2 m by default).
+        "initial.position" | "initial.position_spread" => circle("[crash]\nmax_position_error = 10000.0\n"),
         "trajectory.ramp.max_speed" | "trajectory.ramp.duration" => {
             trajectory("kind = \"circle\"\nramp = { max_speed = 5.0, duration = 30.0 }\n")
         }
@@ -155,6 +157,7 @@ fn full_files() -> Vec<ScenarioFile> {
         controller: ControllerSpec { mass: Some(0.61), ..ControllerSpec::default() },
         trajectory,
         heading,
+        initial: InitialOffset::default(),
         crash: CrashLimits::default(),
         env: env.clone(),
     };

@@ -9,6 +9,8 @@
 //! This table is the one source of the numbers: the `validate` functions beside each
 //! section's type read it, and a test checks `docs/scenarios.md` against it.
 
+use std::f64::consts::PI;
+
 use super::error::{Invalid, number};
 
 /// The interval one numeric key must lie in: `[min, max]`, or `(min, max]` when
@@ -237,6 +239,20 @@ pub(crate) const PSI: Bound = Bound::closed("heading.psi", "an angle", "rad", -1
 pub(crate) const PSI0: Bound = Bound::closed("heading.psi0", "an angle", "rad", -1000.0, 1000.0);
 pub(crate) const HEADING_RATE: Bound = Bound::closed("heading.rate", "a rate", "rad/s", -100.0, 100.0);
 
+// [initial]: an attitude offset up to a half turn either way, rates as the heading's.
+pub(crate) const INITIAL_POSITION: Bound = Bound::closed("initial.position", "an offset", "m", -100.0, 100.0);
+pub(crate) const INITIAL_VELOCITY: Bound = Bound::closed("initial.velocity", "a velocity", "m/s", -50.0, 50.0);
+pub(crate) const INITIAL_ATTITUDE: Bound = Bound::closed("initial.attitude", "an angle", "rad", -PI, PI);
+pub(crate) const INITIAL_RATES: Bound = Bound::closed("initial.rates", "a rate", "rad/s", -100.0, 100.0);
+pub(crate) const INITIAL_POSITION_SPREAD: Bound =
+    Bound::closed("initial.position_spread", "a half-width", "m", 0.0, 100.0);
+pub(crate) const INITIAL_VELOCITY_SPREAD: Bound =
+    Bound::closed("initial.velocity_spread", "a half-width", "m/s", 0.0, 50.0);
+pub(crate) const INITIAL_ATTITUDE_SPREAD: Bound =
+    Bound::closed("initial.attitude_spread", "a half-width", "rad", 0.0, PI);
+pub(crate) const INITIAL_RATES_SPREAD: Bound =
+    Bound::closed("initial.rates_spread", "a half-width", "rad/s", 0.0, 100.0);
+
 // [crash]
 pub(crate) const GROUND_Z: Bound = Bound::closed("crash.ground_z", "a height", "m", -10_000.0, 10_000.0);
 pub(crate) const BOX_MIN: Bound = Bound::closed("crash.box_min", "a coordinate", "m", -10_000.0, 10_000.0);
@@ -331,6 +347,14 @@ pub const BOUNDS: &[Bound] = &[
     PSI,
     PSI0,
     HEADING_RATE,
+    INITIAL_POSITION,
+    INITIAL_VELOCITY,
+    INITIAL_ATTITUDE,
+    INITIAL_RATES,
+    INITIAL_POSITION_SPREAD,
+    INITIAL_VELOCITY_SPREAD,
+    INITIAL_ATTITUDE_SPREAD,
+    INITIAL_RATES_SPREAD,
     GROUND_Z,
     BOX_MIN,
     BOX_MAX,

@@ -26,6 +26,7 @@ use bounds::{self as b, Limit};
 use crate::control::{ControllerParams, DragCoefficients};
 use crate::crash::CrashLimits;
 use crate::flight::Flight;
+use crate::initial::InitialOffset;
 use crate::plant::PlantParams;
 use crate::trajectory::{HeadingSpec, PathSpec, Reference};
 
@@ -64,6 +65,7 @@ pub struct Scenario {
     duration: f64,
     /// Crash limits.
     crash: CrashLimits,
+    initial: InitialOffset,
     /// The RL environment's settings.
     env: EnvSpec,
     /// The decoded file, for echoing the configuration.
@@ -186,6 +188,7 @@ impl Scenario {
     pub fn flight(&self) -> Flight {
         let mut f =
             Flight::new(self.plant.clone(), self.controller, self.reference.clone(), self.control_hz, self.crash);
+        f.set_initial(self.initial);
         f.reset(self.seed);
         f
     }
@@ -268,6 +271,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         check_commands_in_flight(b::RANDOMIZE_LATENCY.key, hi, c.rate_hz)?;
     }
     file.crash.validate()?;
+    file.initial.validate(file.crash.max_position_error)?;
     Ok(Scenario {
         name: file.name.clone(),
         description: file.description.clone(),
@@ -282,6 +286,7 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
         warmup,
         duration,
         crash: file.crash,
+        initial: file.initial,
         env: file.env.clone(),
         file,
     })

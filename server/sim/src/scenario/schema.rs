@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::EnvSpec;
 use crate::control::{ControllerParams, DragCoefficients, Gains};
 use crate::crash::CrashLimits;
+use crate::initial::InitialOffset;
 use crate::plant::{Actuation, DragModel, NoiseParams, PlantParams, RateLoopParams, WindParams};
 use crate::trajectory::{HeadingSpec, PathSpec};
 use crate::vehicle::VehicleParams;
@@ -43,6 +44,9 @@ pub struct ScenarioFile {
     /// The reference heading; constant 0 if absent.
     #[serde(default)]
     pub heading: HeadingSpec,
+    /// Where a flight starts relative to the reference; on it if absent.
+    #[serde(default)]
+    pub initial: InitialOffset,
     /// When a flight counts as crashed.
     #[serde(default)]
     pub crash: CrashLimits,
