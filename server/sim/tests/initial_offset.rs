@@ -133,3 +133,33 @@ fn impossible_starts_are_refused_naming_the_key() {
     let e = err("orientation = [0.0, 0.0, 0.0]");
     assert!(e.contains("orientation") && e.contains("attitude"), "{e}");
 }
+
+/// `scenarios/recover.toml` is a task the baseline can do, and leaves something to learn: over
+/// 64 resets, each a new start and mass, it never crashes, and it ends within the mass
+/// mismatch's hover offset of the point, g 0.2 / k_p,z = 13 cm at ±20 % (plus 2 cm of noise
+/// and settling), which a residual policy can remove. The starts are spread (the mean first
+/// |E_p| is tens of centimetres).
+#[test]
+fn the_recover_scenario_is_recoverable_by_the_baseline_from_every_start() {
+    let dir = std::path::PathBuf::from(
+        std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()),
+    );
+    let path = dir.join("../../scenarios/recover.toml");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let s = Arc::new(Scenario::from_toml(&text, "recover.toml").unwrap_or_else(|e| panic!("{e}")));
+    let mut env = TrackEnv::new(s, 0);
+    let mut obs = vec![0.0; env.observation_len()];
+    let (mut first, mut worst_last) = (0.0, 0.0_f32);
+    for seed in 0..64 {
+        first += env.reset(Some(seed), &mut obs).e_p / 64.0;
+        let mut last = 0.0;
+        while !env.done() {
+            let r = env.step(&[0.0; 4], &mut obs);
+            assert_eq!(r.info.crash, 0, "seed {seed} crashed at t = {}", r.info.t);
+            last = r.info.e_p;
+        }
+        worst_last = worst_last.max(last);
+    }
+    assert!(first > 0.2, "mean start error {first} m");
+    assert!(worst_last < 0.15, "worst final error {worst_last} m");
+}
