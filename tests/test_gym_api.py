@@ -194,3 +194,19 @@ def test_close_frees_the_server_side_and_twice_is_harmless(conn: quadzen.Connect
     envs.close()
     envs.close()
     assert conn.server_hello().live_envs == before
+
+
+def test_recover_draws_a_new_start_and_mass_per_reset_seed(conn: quadzen.Connection) -> None:
+    """`recover`: each reset seed draws its own start off the hover point and its own mass,
+    the same seed the same ones, across the vector env's sub-envs too."""
+    envs = TrackVectorEnv(4, "recover", connection=conn)
+    mass = envs.privileged_names.index("mass")
+    _, info = envs.reset(seed=10)
+    again = envs.reset(seed=10)[1]
+    np.testing.assert_array_equal(info["e_p"], again["e_p"])
+    assert len(set(info["e_p"].tolist())) == 4 and np.all(info["e_p"] > 0.0)
+    masses = info["privileged"][:, mass]
+    assert len(set(masses.tolist())) == 4
+    assert np.all((masses > 0.8 * 0.61 - 1e-6) & (masses < 1.2 * 0.61 + 1e-6)), masses
+    assert not np.array_equal(envs.reset(seed=11)[1]["e_p"], info["e_p"])
+    envs.close()
