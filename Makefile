@@ -17,7 +17,7 @@ VPY := $(VENV)/bin/python
 # The client and the end-to-end tests use this build of the server.
 export QUADZEN_SERVER ?= $(BIN)
 
-.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench mutants fmt vectors clean-cache
+.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench bench-rotorpy bench-memory mutants fmt vectors clean-cache
 
 all: build
 
@@ -77,6 +77,27 @@ test-tools:
 
 bench:
 	$(CARGO) bench --locked -p quadzen-sim --bench control_step
+
+# quadzen over Zenoh against rotorpy's batched env (docs/benchmarks.md, issue 15). rotorpy and
+# torch go into a venv of their own, created when missing, never into $(VENV) nor `make test`.
+# rotorpy's batched env also imports stable-baselines3 (its VecEnv base class).
+# `make bench-rotorpy BENCH_ARGS="--rounds 3 --seconds 1"` passes options to the script.
+ROTORPY_VENV := $(QUADZEN_CACHE)/venv-rotorpy
+RPY := $(ROTORPY_VENV)/bin/python
+BENCH_ARGS ?=
+
+$(RPY):
+	$(PYTHON) -m venv "$(ROTORPY_VENV)"
+	$(RPY) -m pip install -q --upgrade pip setuptools wheel
+	$(RPY) -m pip install -q "rotorpy[batched]==3.0.0" "stable-baselines3>=2.3"
+
+bench-rotorpy: build $(RPY)
+	$(RPY) -m pip install -q --no-build-isolation -e client_py
+	$(RPY) client_py/benchmarks/rotorpy_compare.py $(BENCH_ARGS)
+
+# Server memory per env at N = 1, 1024 and 16384 (docs/benchmarks.md, issue 15).
+bench-memory: build py-env
+	$(VPY) client_py/benchmarks/memory.py $(BENCH_ARGS)
 
 # Removes or flips each physical effect of the plant in turn and checks that the sim suite fails
 # (docs/checks.md#mutants). Slow, about two minutes a mutant, so not part of `make test`.
