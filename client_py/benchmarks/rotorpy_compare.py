@@ -27,8 +27,11 @@ What is stepped:
   motor commands held over the step, motor lag and aerodynamic drag (parasitic and rotor drag,
   flapping) in the derivative, plus its observation, hover reward and autoreset.
 
-Both use both cores: the quadzen server steps batches of 32 envs or more on a thread per core,
-torch uses ``torch.get_num_threads()`` intra-op threads (printed). Each measurement is a bounded
+Both may use both cores: the quadzen server steps batches of 32 envs or more on a thread per
+core; rotorpy is measured with torch on 1 intra-op thread and on one per core (``--torch-threads``),
+and quadzen is compared with the faster of the two in each round (on a loaded machine torch's
+threads wait for each other: at load average 10, one thread ran N = 1024 5.5 times faster than
+two). Each measurement is a bounded
 loop (``--seconds``, at most ``--max-calls`` calls) after a warm-up; in each round every
 configuration is measured once per N, with the order of the simulators reversed every other
 round, so that both see the same machine load. The tables give the median over the rounds and
@@ -74,6 +77,8 @@ class Sim:
     make: Callable[[int], Callable[[], object]]
     #: Whether the work runs in a quadzen server (whose CPU is then counted too).
     served: bool
+    #: Called before each measurement (rotorpy: sets torch's intra-op threads).
+    before: Callable[[], None] | None = None
 
 
 @dataclass
@@ -94,6 +99,10 @@ class Results:
 
     def cores(self, label: str, n: int) -> float:
         return statistics.median(s.cores for s in self.by[(label, n)])
+
+    def cpu_us(self, label: str, n: int) -> list[float]:
+        """CPU microseconds per env-step, each round (all the processes doing the work)."""
+        return [s.cores / s.rate * 1e6 for s in self.by[(label, n)]]
 
 
 def measure(
@@ -124,13 +133,13 @@ def measure(
 # ---- rotorpy ------------------------------------------------------------------------------
 
 
-def rotorpy_maker(torch_threads: int | None) -> Callable[[int], Callable[[], object]]:
+def rotorpy_sims(thread_counts: Sequence[int]) -> list[Sim]:
+    """rotorpy's batched env, one ``Sim`` per torch thread count, all stepping the same env of
+    each N (made once)."""
     import torch
     from rotorpy.learning.quadrotor_environments import QuadrotorEnv
     from rotorpy.vehicles.crazyflie_params import quad_params
 
-    if torch_threads is not None:
-        torch.set_num_threads(torch_threads)
     params: dict[str, Any] = dict(quad_params)
     mass, k_eta = float(params["mass"]), float(params["k_eta"])
     w_min, w_max = float(params["rotor_speed_min"]), float(params["rotor_speed_max"])
@@ -141,7 +150,11 @@ def rotorpy_maker(torch_threads: int | None) -> Callable[[int], Callable[[], obj
     a_thrust = 2.0 * (hover_thrust - t_min) / (t_max - t_min) - 1.0
     hover_speed = float(np.sqrt(hover_thrust / (rotors * k_eta)))
 
+    made: dict[int, Callable[[], object]] = {}
+
     def make(n: int) -> Callable[[], object]:
+        if n in made:
+            return made[n]
         cpu = torch.device("cpu")
         x0 = {
             "x": torch.zeros(n, 3, device=cpu).double(),
@@ -169,9 +182,25 @@ def rotorpy_maker(torch_threads: int | None) -> Callable[[int], Callable[[], obj
         def step() -> object:
             return env.step(action)
 
+        made[n] = step
         return step
 
-    return make
+    def threads(k: int) -> Callable[[], None]:
+        return lambda: torch.set_num_threads(k)
+
+    return [
+        Sim(f"rotorpy 100 Hz, {k} thread{'s' * (k > 1)}", ROTORPY_HZ, make, False, threads(k))
+        for k in thread_counts
+    ]
+
+
+def best_of(res: Results, sims: Sequence[Sim], ns: Sequence[int], rounds: int) -> Sim:
+    """A ``Sim`` whose sample in each round and N is the fastest of ``sims``'."""
+    best = Sim("rotorpy 100 Hz, best", ROTORPY_HZ, sims[0].make, False)
+    for n in ns:
+        for r in range(rounds):
+            res.add(best.label, n, max((res.by[(s.label, n)][r] for s in sims), key=lambda x: x.rate))
+    return best
 
 
 # ---- quadzen ------------------------------------------------------------------------------
@@ -206,21 +235,29 @@ def versions() -> str:
             out.append(f"{dist} ?")
     import torch
 
-    return ", ".join(out) + f"; torch intra-op threads {torch.get_num_threads()}"
+    return ", ".join(out) + f"; torch's default intra-op threads {torch.get_num_threads()}"
 
 
 def span(xs: Sequence[float], fmt: str = ",.0f") -> str:
     return f"{min(xs):{fmt}} to {max(xs):{fmt}}"
 
 
-def report(ns: Sequence[int], rounds: int, sims: Sequence[Sim], res: Results) -> None:
-    rp = sims[-1]
+def report(
+    ns: Sequence[int], rounds: int, quadzens: Sequence[Sim], rotorpys: Sequence[Sim], res: Results
+) -> None:
+    rp = best_of(res, rotorpys, ns, rounds)
+    sims = [*quadzens, *rotorpys, rp]
+    print()
+    print(
+        f"rotorpy is measured with torch on {', '.join(str(s.label.split(', ')[1]) for s in rotorpys)}; "
+        "the tables compare quadzen with the faster of these in each round"
+    )
     print()
     print(
         f"env-steps/s, median of {rounds} rounds (range); ratio = median of the per-round ratios "
         "quadzen / rotorpy (range)"
     )
-    for q in sims[:-1]:
+    for q in quadzens:
         print()
         print(f"{q.label} against {rp.label}")
         print()
@@ -244,6 +281,26 @@ def report(ns: Sequence[int], rounds: int, sims: Sequence[Sim], res: Results) ->
         for s in sims:
             cells.append(f"{statistics.median(res.rates(s.label, n)) / s.control_hz:,.1f}")
             cells.append(f"{res.cores(s.label, n):.2f}")
+        print(f"| {n} | " + " | ".join(cells) + " |")
+    print()
+    print(
+        "CPU time per env-step, µs, median of the rounds (less sensitive than wall time to how the "
+        "cores are shared with other tenants); ratio = rotorpy / quadzen, median of the per-round ratios"
+    )
+    print()
+    print(
+        "| N | "
+        + " | ".join(s.label for s in sims)
+        + " | "
+        + " | ".join(f"ratio, {q.label}" for q in quadzens)
+        + " |"
+    )
+    print("|---:|" + "---:|" * (len(sims) + len(quadzens)))
+    for n in ns:
+        cells = [f"{statistics.median(res.cpu_us(s.label, n)):,.1f}" for s in sims]
+        for q in quadzens:
+            ratios = [b / a for a, b in zip(res.cpu_us(q.label, n), res.cpu_us(rp.label, n), strict=True)]
+            cells.append(f"{statistics.median(ratios):.1f}x")
         print(f"| {n} | " + " | ".join(cells) + " |")
     print()
     print("Each round, env-steps/s (a disturbed round shows up here)")
@@ -271,7 +328,9 @@ def main() -> int:
     p.add_argument("--seconds", type=float, default=2.0, help="time budget of each measurement, s")
     p.add_argument("--max-calls", type=int, default=20000, help="most timed calls of each measurement")
     p.add_argument(
-        "--torch-threads", type=int, default=None, help="torch intra-op threads (default: torch's)"
+        "--torch-threads",
+        default=None,
+        help="torch intra-op thread counts to measure rotorpy with, comma-separated (default: 1,cores)",
     )
     p.add_argument("--no-100hz", action="store_true", help="skip quadzen at controller.rate_hz = 100")
     args = p.parse_args()
@@ -282,7 +341,11 @@ def main() -> int:
     if not Path(SERVER).is_file():
         print(f"no server binary at {SERVER}: set $QUADZEN_SERVER or build it", file=sys.stderr)
         return 2
-    make_rotorpy = rotorpy_maker(args.torch_threads)
+    cores = os.cpu_count() or 1
+    thread_counts = (
+        [int(x) for x in args.torch_threads.split(",")] if args.torch_threads else sorted({1, cores})
+    )
+    rotorpys = rotorpy_sims(thread_counts)
 
     print(f"# machine: {machine()}")
     print(f"# {versions()}")
@@ -298,7 +361,8 @@ def main() -> int:
             if not args.no_100hz:
                 at_100 = {"controller": {"rate_hz": ROTORPY_HZ}}
                 sims.append(Sim("quadzen 100 Hz", ROTORPY_HZ, quadzen_maker(conn, at_100, keep), True))
-            sims.append(Sim("rotorpy 100 Hz", ROTORPY_HZ, make_rotorpy, False))
+            quadzens = list(sims)
+            sims += rotorpys
             steps = {(s.label, n): s.make(n) for s in sims for n in ns}
             for r in range(rounds):
                 print(f"# round {r + 1}/{rounds}", file=sys.stderr)
@@ -306,13 +370,15 @@ def main() -> int:
                 for n in ns:
                     for s in order:
                         pid = serve.pid if s.served else None
+                        if s.before is not None:
+                            s.before()
                         sample = measure(steps[(s.label, n)], n, pid, seconds=seconds, max_calls=max_calls)
                         res.add(s.label, n, sample)
         finally:
             for env in keep:
                 env.close()
             conn.close()
-    report(ns, rounds, sims, res)
+    report(ns, rounds, quadzens, rotorpys, res)
     print(f"# load average after the run: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
