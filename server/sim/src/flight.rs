@@ -1,7 +1,7 @@
 //! One closed-loop flight: the reference, the controller and the plant, stepped at the
 //! control rate.
 
-use crate::control::{ControlOutput, Controller, ControllerParams, Estimate, RateCommand};
+use crate::control::{ControlOutput, Controller, ControllerParams, Estimate, Predictor, RateCommand};
 use crate::crash::{Crash, CrashLimits};
 use crate::frames::{Quat, Vec3};
 use crate::plant::{Plant, PlantParams, State};
@@ -45,6 +45,8 @@ pub struct Flight {
     control_dt: f64,
     crash: CrashLimits,
     crashed: Option<Crash>,
+    /// The controller's latency compensation, when it has one.
+    predictor: Option<Predictor>,
 }
 
 impl Flight {
@@ -63,6 +65,7 @@ impl Flight {
             control_dt: 1.0 / control_hz,
             crash,
             crashed: None,
+            predictor: predictor(&controller),
         }
     }
 
@@ -75,6 +78,9 @@ impl Flight {
         let mut state = State { p: flat.p, v: flat.v, q: ff.q_world_from_body, w: ff.w_body, rotor_thrust: [0.0; 4] };
         state.rotor_thrust = self.plant.trimmed_rotors(&state.w, &cmd);
         self.plant.reset(state, 0.0, cmd, seed);
+        if let Some(p) = &mut self.predictor {
+            p.reset(0.0, cmd);
+        }
         self.crashed = None;
     }
 
@@ -87,6 +93,7 @@ impl Flight {
     /// Replaces the controller's parameters.
     pub fn set_controller(&mut self, params: ControllerParams) {
         self.controller = Controller::new(params);
+        self.predictor = predictor(&params);
     }
 
     /// Simulated time, s.
@@ -126,11 +133,21 @@ impl Flight {
 
     /// Draws the state estimate the controller sees now (advancing the noise stream) and the
     /// baseline controller's output for it.
+    /// With latency compensation, the estimate is the one predicted ahead by the compensated
+    /// latency, flown against the reference as far ahead.
     pub fn observe(&mut self) -> (Estimate, ControlOutput) {
-        let flat = self.reference_now();
-        let est = self.plant.estimate();
+        let now = self.plant.time();
+        let mut est = self.plant.estimate();
+        let ahead = match &mut self.predictor {
+            Some(p) => {
+                est = p.predict(&est, now);
+                p.horizon()
+            }
+            None => 0.0,
+        };
+        let flat = if ahead > 0.0 { self.reference.sample(now + ahead) } else { self.reference_now() };
         let out = if self.controller.params().rate_feedforward_midpoint {
-            let mid = self.reference.sample(self.plant.time() + 0.5 * self.control_dt);
+            let mid = self.reference.sample(now + ahead + 0.5 * self.control_dt);
             self.controller.compute_split(&flat, &mid, &est)
         } else {
             self.controller.compute(&flat, &est)
@@ -167,6 +184,9 @@ impl Flight {
             e_p: (s.p - flat.p).norm(),
             drag: self.plant.drag_acceleration(),
         };
+        if let Some(p) = &mut self.predictor {
+            p.send(self.plant.time(), cmd);
+        }
         self.plant.send(cmd);
         self.plant.advance(self.control_dt);
         let after = self.plant.state().p;
@@ -179,4 +199,9 @@ impl Flight {
         let out = self.nominal();
         self.apply(out.command)
     }
+}
+
+/// The latency compensation `params` ask for, if any.
+fn predictor(params: &ControllerParams) -> Option<Predictor> {
+    (params.latency_compensation > 0.0).then(|| Predictor::new(params.latency_compensation))
 }

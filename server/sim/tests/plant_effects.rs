@@ -15,7 +15,9 @@
 
 use quadzen_sim::control::RateCommand;
 use quadzen_sim::frames::{GRAVITY, Quat, Vec3};
-use quadzen_sim::plant::{Actuation, DragModel, NoiseParams, Plant, PlantParams, RateLoopParams, State, WindParams};
+use quadzen_sim::plant::{
+    Actuation, DragModel, EstimateParams, NoiseParams, Plant, PlantParams, RateLoopParams, State, WindParams,
+};
 use quadzen_sim::scenario::Scenario;
 
 /// Forward-difference step for instantaneous derivatives, s.
@@ -635,7 +637,9 @@ fn every_plant_key_reaches_the_plant() {
          rate_loop = { rate_hz = 2000.0, kp = [20.0, 21.0, 5.0], kd = [0.2, 0.1, 0.05] }\n\
          latency = 0.032\n\
          noise = { position = 0.01, velocity = 0.02, attitude = 0.03, rate = 0.04 }\n\
-         wind = { mean = [1.0, -2.0, 0.5], gust_std = [0.5, 0.4, 0.3], gust_time_constant = 2.0 }\n",
+         wind = { mean = [1.0, -2.0, 0.5], gust_std = [0.5, 0.4, 0.3], gust_time_constant = 2.0 }\n\
+         estimate = { rate_hz = 100.0, delay = 0.007 }\n\
+         thrust_error = -0.03\n",
     );
     let want = PlantParams {
         drag: [0.3, 0.2, 0.1],
@@ -650,6 +654,8 @@ fn every_plant_key_reaches_the_plant() {
         latency: 0.032,
         noise: NoiseParams { position: 0.01, velocity: 0.02, attitude: 0.03, rate: 0.04 },
         wind: WindParams { mean: [1.0, -2.0, 0.5], gust_std: [0.5, 0.4, 0.3], gust_time_constant: 2.0 },
+        estimate: EstimateParams { rate_hz: 100.0, delay: 0.007 },
+        thrust_error: -0.03,
         ..PlantParams::ideal()
     };
     assert_eq!(on, want, "ideal preset with every effect on");
@@ -665,4 +671,65 @@ fn every_plant_key_reaches_the_plant() {
         ..PlantParams::realistic()
     };
     assert_eq!(off, want, "realistic preset with every switch off");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Effect (g): a sampled, delayed estimate
+// ---------------------------------------------------------------------------------------------
+
+/// With `estimate = { rate_hz = 200, delay = 0.005 }` the controller sees, at every physics
+/// step, the latest 5 ms sample whose 5 ms delay has passed: in steady flight at 1 m/s along x
+/// (no drag, so the speed stays), the estimated x is the truth at that sample's time. Before
+/// the first sample arrives it is the state at the reset.
+///
+/// Catches: the estimate not held between samples, delivered without its delay, or sampled at
+/// another rate.
+#[test]
+fn sampled_estimate_is_the_last_200_hz_sample_delivered_after_its_delay() {
+    let (rate_hz, delay) = (200.0, 0.005);
+    let params = PlantParams {
+        drag: [0.0; 3],
+        kh: 0.0,
+        estimate: EstimateParams { rate_hz, delay },
+        noise: NoiseParams::default(),
+        ..PlantParams::ideal()
+    };
+    let dt = 1.0 / params.rate_loop.rate_hz;
+    let v = 1.0;
+    let start = level(Vec3::new(v, 0.0, 0.0), Vec3::zeros(), [0.0; 4]);
+    let mut plant = started(params, start, command(GRAVITY, Vec3::zeros()));
+    assert_abs(plant.estimate().p.x, 0.0, 1e-12, "estimate at the reset");
+    for k in 1..=60 {
+        plant.physics_step(dt);
+        let t = k as f64 * dt;
+        // Samples are taken at multiples of 5 ms (from the reset); the latest delivered one was
+        // taken at or before t - delay.
+        let taken = ((t - delay + 1e-9) * rate_hz).floor() / rate_hz;
+        let want = if taken < 0.0 { 0.0 } else { v * taken };
+        assert_abs(plant.estimate().p.x, want, 1e-9, &format!("estimated x at t = {t:.3} s"));
+        assert_abs(plant.state().p.x, v * t, 1e-9, "true x");
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Effect (h): thrust error
+// ---------------------------------------------------------------------------------------------
+
+/// With `thrust_error = e` the rotors give (1 + e) times what the mixer asks for: a hover
+/// command at rest, level, accelerates upwards at `e g` once the rotors have their thrust.
+///
+/// Catches: the error removed, its sign flipped, or applied to the command instead of the
+/// thrust.
+#[test]
+fn thrust_error_scales_the_thrust_the_rotors_give() {
+    for e in [0.035, -0.05] {
+        let params = PlantParams { thrust_error: e, ..rotors_only() };
+        let hover = hover_rotor_thrust(&params);
+        let at_rest = level(Vec3::zeros(), Vec3::zeros(), [hover; 4]);
+        let mut plant = started(params, at_rest, command(GRAVITY, Vec3::zeros()));
+        let (v_dot, _) = derivatives(&mut plant);
+        // The first step applies the command with no motor lag.
+        assert_close(v_dot.z, e * GRAVITY, 1e-4, &format!("dv_z/dt with thrust_error {e}"));
+        assert_close(plant.state().rotor_thrust[0], (1.0 + e) * hover, 1e-12, "rotor thrust");
+    }
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use proptest::prelude::*;
 use quadzen_sim::control::DragCoefficients;
-use quadzen_sim::plant::{Actuation, DragModel, NoiseParams, RateLoopParams, WindParams};
+use quadzen_sim::plant::{Actuation, DragModel, EstimateParams, NoiseParams, RateLoopParams, WindParams};
 use quadzen_sim::scenario::bounds::{self, BOUNDS, Bound, LENGTHS, LIMITS};
 use quadzen_sim::scenario::{ControllerSpec, EpisodeSpec, PlantPreset, PlantSpec, ScenarioFile};
 use quadzen_sim::scenario::{EnvSpec, Randomize};
@@ -130,6 +130,8 @@ fn full_files() -> Vec<ScenarioFile> {
         latency: Some(0.0),
         noise: Some(NoiseParams::default()),
         wind: Some(WindParams::default()),
+        estimate: Some(EstimateParams::default()),
+        thrust_error: Some(0.0),
     };
     let range = Some([1.0, 1.0]);
     let env = EnvSpec {

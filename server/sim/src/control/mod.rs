@@ -6,10 +6,12 @@ mod drag_coefficients;
 mod flatness;
 mod gains;
 mod position;
+mod predictor;
 
 pub use drag_coefficients::DragCoefficients;
 pub use flatness::{HEADING_BAND, ReferenceInputs, reference_inputs};
 pub use gains::Gains;
+pub use predictor::{Predictor, RATE_TIME_CONSTANT, THRUST_TIME_CONSTANT};
 
 use serde::{Deserialize, Serialize};
 
@@ -76,11 +78,20 @@ pub struct ControllerParams {
     /// start-sampled feed-forward lags by half a period (a first-order error that open-loop
     /// flight integrates: 0.2 m over 10 s at 1 kHz, against 0.1 mm at the midpoint).
     pub rate_feedforward_midpoint: bool,
+    /// Latency the controller compensates by forward prediction, s (`control/predictor.rs`):
+    /// it flies the estimate predicted this far ahead against the reference as far ahead.
+    /// The paper: 0.032 (P §VII-A). 0: none.
+    pub latency_compensation: f64,
 }
 
 impl Default for ControllerParams {
     fn default() -> Self {
-        Self { drag: DragCoefficients::NONE, gains: Gains::default(), rate_feedforward_midpoint: true }
+        Self {
+            drag: DragCoefficients::NONE,
+            gains: Gains::default(),
+            rate_feedforward_midpoint: true,
+            latency_compensation: 0.0,
+        }
     }
 }
 

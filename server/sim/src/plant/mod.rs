@@ -10,11 +10,15 @@ mod noise;
 mod params;
 mod rate_loop;
 mod rigid_body;
+mod sampled_estimate;
 mod state;
 mod wind;
 
 pub use mixer::Mixer;
-pub use params::{Actuation, DragModel, NoiseParams, PlantParams, RateLoopParams, WindParams};
+pub use params::{
+    Actuation, DragModel, EstimateParams, NoiseParams, PAPER_COMMAND_LATENCY, PAPER_ESTIMATE_DELAY, PAPER_THRUST_ERROR,
+    PlantParams, RateLoopParams, WindParams,
+};
 pub use state::State;
 
 use rand::SeedableRng;
@@ -26,6 +30,7 @@ use latency::Latency;
 pub(crate) use latency::queue_bytes as latency_queue_bytes;
 use rate_loop::RateLoop;
 use rigid_body::Inputs;
+use sampled_estimate::SampledEstimate;
 use state::RawState;
 use wind::Wind;
 
@@ -57,6 +62,8 @@ pub struct Plant {
     rotor_cmd: [f64; 4],
     /// The command in effect during the last physics step.
     active_cmd: RateCommand,
+    /// Effect (g); `None` for a continuous, immediate estimate.
+    sampled: Option<SampledEstimate>,
 }
 
 impl Plant {
@@ -79,6 +86,7 @@ impl Plant {
             torque_b: Vec3::from(params.torque_drag_b),
             rotor_cmd: [hover; 4],
             active_cmd: RateCommand::default(),
+            sampled: SampledEstimate::new(&params.estimate),
             params,
         }
     }
@@ -95,6 +103,9 @@ impl Plant {
         self.active_cmd = cmd;
         self.rate_loop.reset();
         self.rotor_cmd = state.rotor_thrust;
+        if let Some(s) = &mut self.sampled {
+            s.reset(&self.state, t, &self.params.noise, &mut self.rng_noise);
+        }
     }
 
     /// The parameters.
@@ -149,9 +160,13 @@ impl Plant {
         produced + self.params.kh * v_h * v_h
     }
 
-    /// The state estimate the controller sees now (truth plus noise).
+    /// The state estimate the controller sees now: truth plus noise, or with effect (g) the
+    /// last motion-capture sample delivered.
     pub fn estimate(&mut self) -> Estimate {
-        noise::estimate(&self.state, &self.params.noise, &mut self.rng_noise)
+        match self.sampled.as_ref().and_then(SampledEstimate::current) {
+            Some(est) => est,
+            None => noise::estimate(&self.state, &self.params.noise, &mut self.rng_noise),
+        }
     }
 
     /// The state that flies `cmd` in steady conditions: rotor thrusts mixed from the commanded
@@ -187,11 +202,13 @@ impl Plant {
                 let tau = self.rate_loop.torque(&cmd, &self.state.w, &self.inertia, dt);
                 self.rotor_cmd = self.mixer.mix(vehicle.mass * cmd.c_cmd, &tau);
                 let motor_tau = if self.params.motor_lag { vehicle.motor_time_constant } else { 0.0 };
+                // Effect (h): the rotors give (1 + e) times the thrust asked for.
+                let f_cmd = self.rotor_cmd.map(|f| f * (1.0 + self.params.thrust_error));
                 if motor_tau <= 0.0 {
-                    self.state.rotor_thrust = self.rotor_cmd;
+                    self.state.rotor_thrust = f_cmd;
                 }
                 rigid_body::Actuation::Rotors {
-                    f_cmd: self.rotor_cmd,
+                    f_cmd,
                     motor_tau,
                     arm: (vehicle.arm_x, vehicle.arm_y),
                     kappa: vehicle.yaw_moment_ratio,
@@ -221,5 +238,8 @@ impl Plant {
         self.state = x1.into_state();
         self.wind.advance(dt, &mut self.rng_wind);
         self.t += dt;
+        if let Some(s) = &mut self.sampled {
+            s.update(&self.state, self.t, &self.params.noise, &mut self.rng_noise);
+        }
     }
 }

@@ -109,6 +109,38 @@ impl WindParams {
     }
 }
 
+/// Effect (g): a state estimate sampled at a fixed rate and delivered after a delay, as a
+/// motion-capture system gives it (`plant/sampled_estimate.rs`). Both 0: continuous and
+/// immediate.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimateParams {
+    /// Sample rate, Hz; 0 samples every physics step. The paper's OptiTrack: 200.
+    pub rate_hz: f64,
+    /// Delay from a sample to the controller, s.
+    pub delay: f64,
+}
+
+impl EstimateParams {
+    /// Checks the rate and the delay against their ranges (`scenario::bounds`).
+    pub(crate) fn validate(&self) -> Result<(), Invalid> {
+        b::ESTIMATE_RATE_HZ.check(self.rate_hz)?;
+        b::ESTIMATE_DELAY.check(self.delay)?;
+        Ok(())
+    }
+}
+
+/// The paper preset's delay from a motion-capture sample to the controller, s: OptiTrack's own
+/// latency at 200 Hz, of the order of one frame (`docs/plant.md#the-paper-preset`).
+pub const PAPER_ESTIMATE_DELAY: f64 = 0.005;
+/// The paper preset's command latency, s: what makes the mean total latency the 32 ms the
+/// paper compensates (P §VII-A), with the estimate's 5 ms delay and its mean age of half a
+/// 200 Hz frame, 2.5 ms (`docs/plant.md#the-paper-preset`).
+pub const PAPER_COMMAND_LATENCY: f64 = 0.0245;
+/// The paper preset's thrust error: fitted on the circle rows of P Table I
+/// (`docs/plant.md#the-paper-preset`).
+pub const PAPER_THRUST_ERROR: f64 = 0.035;
+
 /// Everything that defines the simulated vehicle and its surroundings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlantParams {
@@ -141,6 +173,13 @@ pub struct PlantParams {
     pub noise: NoiseParams,
     /// Effect (f).
     pub wind: WindParams,
+    /// Effect (g): when the estimate is sampled and how late it arrives.
+    pub estimate: EstimateParams,
+    /// Effect (h): relative error of the thrust the rotors produce against the thrust the
+    /// mixer asks for, e.g. a battery-voltage compensation that is off (P §VII-A compensates
+    /// the thrust commands for the battery voltage). 0.02: 2 % more thrust. Only with
+    /// `Actuation::Rotors`.
+    pub thrust_error: f64,
 }
 
 impl PlantParams {
@@ -161,6 +200,8 @@ impl PlantParams {
             latency: 0.0,
             noise: NoiseParams::default(),
             wind: WindParams::default(),
+            estimate: EstimateParams::default(),
+            thrust_error: 0.0,
         }
     }
 
@@ -179,6 +220,27 @@ impl PlantParams {
         }
     }
 
+    /// The error sources of the paper's real flights (P §VII-A), each from its source, with
+    /// the one that no source pins down, the thrust error, fitted to the circle rows of P
+    /// Table I
+    /// (`docs/plant.md#the-paper-preset`): the realistic plant, plus
+    /// - the flight controller's rate loop at 4 kHz (P §VII-A);
+    /// - motion capture at 200 Hz (P §VII-A) with its noise and delay (effects (e), (g));
+    /// - the pipeline latency of the commands (effect (d)), which with the estimate's delay
+    ///   and age makes the 32 ms the controller compensates on average (P §VII-A,
+    ///   `[controller] latency_compensation`);
+    /// - a battery-voltage thrust compensation that is off (effect (h), fitted).
+    pub fn paper() -> Self {
+        Self {
+            rate_loop: RateLoopParams { rate_hz: 4000.0, ..RateLoopParams::default() },
+            latency: PAPER_COMMAND_LATENCY,
+            noise: NoiseParams { position: 0.001, velocity: 0.01, attitude: 0.002, rate: 0.01 },
+            estimate: EstimateParams { rate_hz: 200.0, delay: PAPER_ESTIMATE_DELAY },
+            thrust_error: PAPER_THRUST_ERROR,
+            ..Self::realistic()
+        }
+    }
+
     /// Checks the vehicle and every effect against its range (`scenario::bounds`), and that
     /// motor lag and gyroscopic torque come with rotors.
     pub(crate) fn validate(&self) -> Result<(), Invalid> {
@@ -193,11 +255,13 @@ impl PlantParams {
         b::LATENCY.check(self.latency)?;
         self.noise.validate()?;
         self.wind.validate()?;
-        if self.actuation == Actuation::Ideal && (self.motor_lag || self.gyroscopic) {
+        self.estimate.validate()?;
+        b::THRUST_ERROR.check(self.thrust_error)?;
+        if self.actuation == Actuation::Ideal && (self.motor_lag || self.gyroscopic || self.thrust_error != 0.0) {
             return Err(Invalid::new(
                 "plant.actuation",
                 "ideal",
-                "`rotors` when plant.motor_lag or plant.gyroscopic is true",
+                "`rotors` when plant.motor_lag or plant.gyroscopic is true or plant.thrust_error is not 0",
             ));
         }
         // Rotor speeds exist only with per-rotor actuation: rotor-speed drag on an ideal plant

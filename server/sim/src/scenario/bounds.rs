@@ -182,6 +182,9 @@ pub(crate) const NOISE_VELOCITY: Bound =
     Bound::closed("plant.noise.velocity", "a standard deviation", "m/s", 0.0, 10.0);
 pub(crate) const NOISE_ATTITUDE: Bound = Bound::closed("plant.noise.attitude", "a standard deviation", "rad", 0.0, 1.0);
 pub(crate) const NOISE_RATE: Bound = Bound::closed("plant.noise.rate", "a standard deviation", "rad/s", 0.0, 10.0);
+pub(crate) const ESTIMATE_RATE_HZ: Bound = Bound::closed("plant.estimate.rate_hz", "a rate", "Hz", 0.0, 20_000.0);
+pub(crate) const ESTIMATE_DELAY: Bound = Bound::closed("plant.estimate.delay", "a delay", "s", 0.0, 1.0);
+pub(crate) const THRUST_ERROR: Bound = Bound::closed("plant.thrust_error", "a relative error", "", -0.5, 0.5);
 pub(crate) const WIND_MEAN: Bound = Bound::closed("plant.wind.mean", "a velocity", "m/s", -50.0, 50.0);
 pub(crate) const WIND_GUST_STD: Bound = Bound::closed("plant.wind.gust_std", "a standard deviation", "m/s", 0.0, 20.0);
 pub(crate) const WIND_GUST_TIME_CONSTANT: Bound =
@@ -204,6 +207,8 @@ pub(crate) const MAX_POS_ERR_XY: Bound =
 pub(crate) const MAX_POS_ERR_Z: Bound = Bound::closed("controller.gains.max_pos_err_z", "a distance", "m", 0.0, 100.0);
 pub(crate) const MAX_VEL_ERR_XY: Bound = Bound::closed("controller.gains.max_vel_err_xy", "a speed", "m/s", 0.0, 100.0);
 pub(crate) const MAX_VEL_ERR_Z: Bound = Bound::closed("controller.gains.max_vel_err_z", "a speed", "m/s", 0.0, 100.0);
+pub(crate) const LATENCY_COMPENSATION: Bound =
+    Bound::closed("controller.latency_compensation", "a delay", "s", 0.0, 1.0);
 pub(crate) const MIN_COLLECTIVE: Bound =
     Bound::closed("controller.gains.min_collective", "an acceleration", "m/s^2", 0.0, 100.0);
 
@@ -291,6 +296,9 @@ pub const BOUNDS: &[Bound] = &[
     NOISE_VELOCITY,
     NOISE_ATTITUDE,
     NOISE_RATE,
+    ESTIMATE_RATE_HZ,
+    ESTIMATE_DELAY,
+    THRUST_ERROR,
     WIND_MEAN,
     WIND_GUST_STD,
     WIND_GUST_TIME_CONSTANT,
@@ -299,6 +307,7 @@ pub const BOUNDS: &[Bound] = &[
     CONTROLLER_DY,
     CONTROLLER_DZ,
     CONTROLLER_KH,
+    LATENCY_COMPENSATION,
     KP_XY,
     KD_XY,
     KP_Z,

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::EnvSpec;
 use crate::control::{ControllerParams, DragCoefficients, Gains};
 use crate::crash::CrashLimits;
-use crate::plant::{Actuation, DragModel, NoiseParams, PlantParams, RateLoopParams, WindParams};
+use crate::plant::{Actuation, DragModel, EstimateParams, NoiseParams, PlantParams, RateLoopParams, WindParams};
 use crate::trajectory::{HeadingSpec, PathSpec};
 use crate::vehicle::VehicleParams;
 
@@ -82,13 +82,16 @@ pub enum PlantPreset {
     /// With the effects the model leaves out (`PlantParams::realistic`).
     #[default]
     Realistic,
+    /// The realistic plant plus the error sources of the paper's real flights
+    /// (`PlantParams::paper`, `docs/plant.md#the-paper-preset`).
+    Paper,
 }
 
 /// The `[plant]` section: a preset plus any field overridden.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSpec {
-    /// `ideal` or `realistic` (default).
+    /// `ideal`, `realistic` (default) or `paper`.
     #[serde(default)]
     pub preset: PlantPreset,
     /// The true drag, spelt as `[controller] drag` is: `{ dx, dy, dz, kh }` (d in 1/s, at
@@ -114,6 +117,10 @@ pub struct PlantSpec {
     pub noise: Option<NoiseParams>,
     /// Wind.
     pub wind: Option<WindParams>,
+    /// Sampling and delay of the state estimate.
+    pub estimate: Option<EstimateParams>,
+    /// Relative error of the rotors' thrust.
+    pub thrust_error: Option<f64>,
 }
 
 impl PlantSpec {
@@ -122,6 +129,7 @@ impl PlantSpec {
         let mut p = match self.preset {
             PlantPreset::Ideal => PlantParams::ideal(),
             PlantPreset::Realistic => PlantParams::realistic(),
+            PlantPreset::Paper => PlantParams::paper(),
         };
         p.vehicle = vehicle.clone();
         if let Some(d) = self.drag {
@@ -157,6 +165,12 @@ impl PlantSpec {
         }
         if let Some(x) = self.wind {
             p.wind = x;
+        }
+        if let Some(x) = self.estimate {
+            p.estimate = x;
+        }
+        if let Some(x) = self.thrust_error {
+            p.thrust_error = x;
         }
         p.validate()?;
         Ok(p)
@@ -200,6 +214,8 @@ pub struct ControllerSpec {
     pub gains: Gains,
     /// Sample the rate feed-forward mid-period (`ControllerParams::rate_feedforward_midpoint`).
     pub rate_feedforward_midpoint: bool,
+    /// Latency compensated by forward prediction, s (`ControllerParams::latency_compensation`).
+    pub latency_compensation: f64,
 }
 
 impl Default for ControllerSpec {
@@ -210,6 +226,7 @@ impl Default for ControllerSpec {
             rate_hz: 55.0,
             gains: Gains::default(),
             rate_feedforward_midpoint: true,
+            latency_compensation: 0.0,
         }
     }
 }
@@ -312,6 +329,7 @@ impl ControllerSpec {
                 ),
             ));
         }
+        b::LATENCY_COMPENSATION.check(self.latency_compensation)?;
         self.drag.validate()?;
         self.gains.validate()
     }
@@ -323,6 +341,7 @@ impl ControllerSpec {
             drag: self.variant.drag(self.drag),
             gains: self.gains,
             rate_feedforward_midpoint: self.rate_feedforward_midpoint,
+            latency_compensation: self.latency_compensation,
         }
     }
 }

@@ -1,0 +1,179 @@
+//! The paper preset (`docs/plant.md#the-paper-preset`) against P Table I and Figs. 6–7, and the
+//! controller's latency compensation it flies with.
+//!
+//! The preset has one parameter fitted on the circle rows of Table I (the thrust error); the
+//! lemniscate rows and the ramps are checks it was not tuned on. `--nocapture` prints the
+//! measured values.
+
+use std::path::PathBuf;
+
+use quadzen_sim::control::{DragCoefficients, Estimate, Predictor, RATE_TIME_CONSTANT, RateCommand};
+use quadzen_sim::frames::{GRAVITY, Quat, Vec3};
+use quadzen_sim::scenario::{ControllerVariant, Scenario};
+
+fn load(name: &str) -> Scenario {
+    let dir =
+        PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()));
+    let path = dir.join("../../scenarios").join(format!("{name}.toml"));
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    Scenario::from_toml(&text, &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The three conditions of P Table I: no drag compensation, circle- and lemniscate-identified
+/// coefficients (P §VII-C).
+const CONDITIONS: [(ControllerVariant, DragCoefficients); 3] = [
+    (ControllerVariant::NoDrag, DragCoefficients::NONE),
+    (ControllerVariant::DragAware, DragCoefficients::CIRCLE_ID),
+    (ControllerVariant::DragAware, DragCoefficients::LEMNISCATE_ID),
+];
+
+/// E_a (m) of the three conditions on `name`.
+fn table_row(name: &str) -> [f64; 3] {
+    let base = load(name);
+    CONDITIONS.map(|(variant, drag)| {
+        let mut s = base.clone();
+        s.set_controller(variant, Some(drag));
+        let report = quadzen_sim::fly(&s, |_, _| {});
+        assert_eq!(report.crash, None, "{name} with {variant:?} {drag:?} crashed");
+        report.tracking.rmse
+    })
+}
+
+/// P Table I, E_a in m: (no drag, circle-identified, lemniscate-identified).
+const PAPER_CIRCLE: [f64; 3] = [0.1753, 0.0654, 0.0816];
+const PAPER_LEMNISCATE: [f64; 3] = [0.1127, 0.0556, 0.0551];
+
+/// How far a cell may be from the paper's: the issue's target of 30 %.
+const TOLERANCE: f64 = 0.30;
+
+/// All six E_a cells of P Table I within 30 % of the paper's, and the orderings the paper
+/// found: on each trajectory, compensation beats none, and the coefficients identified on that
+/// trajectory beat the other ones (on the lemniscate the paper's margin is 1 %: 5.51 against
+/// 5.56 cm). Fitted on the circle row (docs/plant.md#the-paper-preset), measured 18.18, 6.59,
+/// 8.06 cm there; the lemniscate row is a check: measured 11.55, 5.23, 5.17 cm.
+#[test]
+fn paper_preset_table_i_cells_are_within_30_percent_and_keep_the_papers_ordering() {
+    for (name, paper) in [("paper_circle", PAPER_CIRCLE), ("paper_lemniscate", PAPER_LEMNISCATE)] {
+        let e = table_row(name);
+        eprintln!(
+            "{name}: E_a no-drag {:.2} cm, circle-id {:.2} cm, lemniscate-id {:.2} cm (paper {:.2}, {:.2}, {:.2})",
+            100.0 * e[0],
+            100.0 * e[1],
+            100.0 * e[2],
+            100.0 * paper[0],
+            100.0 * paper[1],
+            100.0 * paper[2]
+        );
+        for (k, (got, want)) in e.iter().zip(paper).enumerate() {
+            assert!(
+                (got / want - 1.0).abs() <= TOLERANCE,
+                "{name}, condition {k}: E_a {got:.4} m against P Table I {want} m"
+            );
+        }
+        assert!(e[1] < e[0] && e[2] < e[0], "{name}: compensation must beat none: {e:?}");
+        let own_best = if name == "paper_circle" { e[1] < e[2] } else { e[2] < e[1] };
+        assert!(own_best, "{name}: the coefficients identified on this trajectory must be best: {e:?}");
+    }
+}
+
+/// RMS |E_p| of a ramp flight per 3 s window, 0.5 m/s of the ramp's maximum speed each
+/// (P Figs. 6–7: 0 to 5 m/s in 30 s), m: window 0 is below 0.5 m/s.
+fn ramp_windows(name: &str, variant: ControllerVariant, drag: DragCoefficients) -> Vec<f64> {
+    let mut s = load(name);
+    s.set_controller(variant, Some(drag));
+    let (mut sum_sq, mut n) = (vec![0.0; 10], vec![0usize; 10]);
+    let report = quadzen_sim::fly(&s, |rec, measured| {
+        let i = ((rec.t / 3.0) as usize).min(9);
+        if measured {
+            sum_sq[i] += rec.e_p * rec.e_p;
+            n[i] += 1;
+        }
+    });
+    assert_eq!(report.crash, None, "{name} with {variant:?} crashed");
+    assert!(n.iter().all(|&k| k > 100), "{name}: too few samples per window: {n:?}");
+    sum_sq.iter().zip(&n).map(|(s, &k)| (s / k as f64).sqrt()).collect()
+}
+
+/// P Figs. 6–7: compensation "does not improve trajectory tracking for small speeds below
+/// 0.5 m/s but noticeably does so for higher speeds". On the paper preset, below 0.5 m/s the
+/// circle-identified coefficients change the error by under 20 % (measured 11 % on the circle,
+/// 7 % on the lemniscate: the floor of noise, delay and thrust error dominates there), and in
+/// the last window (4.5–5 m/s) they cut it by more than a third (measured 6.7 against 21.7 cm
+/// on the circle, 4.7 against 12.3 cm on the lemniscate). Neither ramp was used in the fit.
+#[test]
+fn paper_preset_ramps_gain_nothing_below_half_a_metre_per_second_and_much_at_the_top() {
+    for name in ["paper_circle_ramp", "paper_lemniscate_ramp"] {
+        let no_drag = ramp_windows(name, ControllerVariant::NoDrag, DragCoefficients::NONE);
+        let aware = ramp_windows(name, ControllerVariant::DragAware, DragCoefficients::CIRCLE_ID);
+        let cm = |x: &[f64]| x.iter().map(|e| format!("{:.2}", 100.0 * e)).collect::<Vec<_>>().join(" ");
+        eprintln!("{name} per 0.5 m/s, cm:\n  drag-unaware {}\n  drag-aware   {}", cm(&no_drag), cm(&aware));
+        let low = aware[0] / no_drag[0];
+        assert!((low - 1.0).abs() < 0.2, "{name} below 0.5 m/s: drag-aware / drag-unaware {low:.3}");
+        let top = aware[9] / no_drag[9];
+        assert!(top < 2.0 / 3.0, "{name} at 4.5-5 m/s: drag-aware / drag-unaware {top:.3}");
+    }
+}
+
+/// The paper circle with a command latency of 54.5 ms (62 ms in all with the estimate's delay
+/// and age), and the controller compensating `compensation` s.
+fn slow_pipeline_circle(compensation: f64) -> Scenario {
+    let dir =
+        PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()));
+    let text = std::fs::read_to_string(dir.join("../../scenarios/paper_circle.toml")).expect("paper_circle.toml");
+    let text = text.replacen("preset = \"paper\"", "preset = \"paper\"\nlatency = 0.0545", 1);
+    let text = text.replacen("latency_compensation = 0.032", &format!("latency_compensation = {compensation}"), 1);
+    assert!(text.contains(&format!("latency_compensation = {compensation}")));
+    Scenario::from_toml(&text, "slow paper_circle").unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Latency compensation by prediction keeps a slow pipeline flying: with 62 ms of latency the
+/// uncompensated controller loses the circle (the feedback loop goes unstable; the crash limit
+/// of 2 m ends the flight), while compensating 32 ms, the paper's figure, or the whole 62 ms
+/// flies it (measured E_a 5.62 and 6.12 cm, circle-identified). At the paper preset's own 32 ms
+/// compensation matters little for E_a (measured 6.59 cm with it, 6.72 cm without): its
+/// error floor is not the latency (docs/plant.md#the-paper-preset).
+///
+/// Catches: a predictor that does not predict, or predicts the wrong way.
+#[test]
+fn latency_compensation_keeps_a_62_ms_pipeline_flying() {
+    let fly = |s: &Scenario| quadzen_sim::fly(s, |_, _| {});
+    assert!(fly(&slow_pipeline_circle(0.0)).crash.is_some(), "uncompensated 62 ms should lose the circle");
+    for compensation in [0.032, 0.062] {
+        let r = fly(&slow_pipeline_circle(compensation));
+        eprintln!("62 ms pipeline, {compensation} s compensated: E_a {:.2} cm", 100.0 * r.tracking.rmse);
+        assert_eq!(r.crash, None, "compensating {compensation} s");
+        assert!(r.tracking.rmse < 0.1, "compensating {compensation} s: E_a {:.4} m", r.tracking.rmse);
+    }
+}
+
+/// The predictor of `control/predictor.rs` against closed forms: at constant velocity with a
+/// hover command it moves the position by v tau and leaves the rest; a roll-rate command sent
+/// half the horizon ago (so acting over the horizon's second half) turns the predicted
+/// attitude by the first-order response summed over the predictor's 1 ms Euler steps,
+/// sum over k = 1..16 of w (1 - exp(-k dt / T)) dt, T the rate time constant.
+///
+/// Catches: the prediction off, commands applied at their send time instead of the
+/// compensated one, or a lost first-order response.
+#[test]
+fn predictor_moves_the_estimate_by_the_commands_in_flight() {
+    let tau = 0.032;
+    let hover = RateCommand { c_cmd: GRAVITY, w_des: Vec3::zeros(), w_dot_des: Vec3::zeros() };
+    let est =
+        Estimate { p: Vec3::new(1.0, 2.0, 3.0), v: Vec3::new(1.0, -0.5, 0.0), q: Quat::identity(), w: Vec3::zeros() };
+    let mut p = Predictor::new(tau);
+    p.reset(0.0, hover);
+    let t = 1.0;
+    let got = p.predict(&est, t);
+    assert!((got.p - (est.p + est.v * tau)).norm() < 1e-9, "{:?}", got.p);
+    assert!((got.v - est.v).norm() < 1e-9 && got.q.angle() < 1e-12, "{got:?}");
+
+    let roll = RateCommand { w_des: Vec3::new(1.0, 0.0, 0.0), ..hover };
+    let mut p = Predictor::new(tau);
+    p.reset(0.0, hover);
+    p.send(t - 0.5 * tau, roll);
+    let got = p.predict(&est, t);
+    let dt = 0.001;
+    let want: f64 = (1..=16).map(|k| (1.0 - (-(k as f64) * dt / RATE_TIME_CONSTANT).exp()) * dt).sum();
+    let angle = got.q.scaled_axis().x;
+    assert!((angle - want).abs() < 1e-6 * want, "roll {angle:.9e} rad, want {want:.9e}");
+}
