@@ -49,8 +49,8 @@ const TOLERANCE: f64 = 0.30;
 /// All six E_a cells of P Table I within 30 % of the paper's, and the orderings the paper
 /// found: on each trajectory, compensation beats none, and the coefficients identified on that
 /// trajectory beat the other ones (on the lemniscate the paper's margin is 1 %: 5.51 against
-/// 5.56 cm). Fitted on the circle row (docs/plant.md#the-paper-preset), measured 18.18, 6.59,
-/// 8.06 cm there; the lemniscate row is a check: measured 11.55, 5.23, 5.17 cm.
+/// 5.56 cm). Fitted on the circle row (docs/plant.md#the-paper-preset), measured 18.18, 6.58,
+/// 8.05 cm there; the lemniscate row is a check: measured 11.55, 5.25, 5.19 cm.
 #[test]
 fn paper_preset_table_i_cells_are_within_30_percent_and_keep_the_papers_ordering() {
     for (name, paper) in [("paper_circle", PAPER_CIRCLE), ("paper_lemniscate", PAPER_LEMNISCATE)] {
@@ -96,10 +96,10 @@ fn ramp_windows(name: &str, variant: ControllerVariant, drag: DragCoefficients) 
 
 /// P Figs. 6–7: compensation "does not improve trajectory tracking for small speeds below
 /// 0.5 m/s but noticeably does so for higher speeds". On the paper preset, below 0.5 m/s the
-/// circle-identified coefficients change the error by under 20 % (measured 11 % on the circle,
-/// 7 % on the lemniscate: the floor of noise, delay and thrust error dominates there), and in
-/// the last window (4.5–5 m/s) they cut it by more than a third (measured 6.7 against 21.7 cm
-/// on the circle, 4.7 against 12.3 cm on the lemniscate). Neither ramp was used in the fit.
+/// circle-identified coefficients change the error by under 20 % (measured 4 % on the circle,
+/// 2 % on the lemniscate: the floor of noise, delay and thrust error dominates there), and in
+/// the last window (4.5–5 m/s) they cut it by more than a third (measured 8.4 against 22.3 cm
+/// on the circle, 5.9 against 12.8 cm on the lemniscate). Neither ramp was used in the fit.
 #[test]
 fn paper_preset_ramps_gain_nothing_below_half_a_metre_per_second_and_much_at_the_top() {
     for name in ["paper_circle_ramp", "paper_lemniscate_ramp"] {
@@ -129,8 +129,8 @@ fn slow_pipeline_circle(compensation: f64) -> Scenario {
 /// Latency compensation by prediction keeps a slow pipeline flying: with 62 ms of latency the
 /// uncompensated controller loses the circle (the feedback loop goes unstable; the crash limit
 /// of 2 m ends the flight), while compensating 32 ms, the paper's figure, or the whole 62 ms
-/// flies it (measured E_a 5.62 and 6.12 cm, circle-identified). At the paper preset's own 32 ms
-/// compensation matters little for E_a (measured 6.59 cm with it, 6.72 cm without): its
+/// flies it (measured E_a 7.10 and 7.73 cm, circle-identified). At the paper preset's own 32 ms
+/// compensation matters little for E_a (measured 6.58 cm with it, 6.71 cm without): its
 /// error floor is not the latency (docs/plant.md#the-paper-preset).
 ///
 /// Catches: a predictor that does not predict, or predicts the wrong way.

@@ -81,7 +81,7 @@ impl Predictor {
             // position.
             thrust += (1.0 - (-dt / THRUST_TIME_CONSTANT).exp()) * (cmd.c_cmd - thrust);
             w += (1.0 - (-dt / RATE_TIME_CONSTANT).exp()) * (cmd.w_des - w);
-            q = q * Quat::from_scaled_axis(w * dt);
+            q *= Quat::from_scaled_axis(w * dt);
             v += (q * Vec3::new(0.0, 0.0, thrust) - GRAVITY * z_world()) * dt;
             p += v * dt;
             now += dt;

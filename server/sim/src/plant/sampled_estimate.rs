@@ -40,8 +40,9 @@ impl SampledEstimate {
     /// controller sees `state` (noisy) at once.
     pub fn reset(&mut self, state: &State, t: f64, noise: &NoiseParams, rng: &mut ChaCha8Rng) {
         self.in_transit.clear();
+        // The sample at `t` is taken and delivered at once; the next one is a period later.
         self.delivered = Some(noise::estimate(state, noise, rng));
-        self.next_sample = t;
+        self.next_sample = t + self.period;
     }
 
     /// Takes a sample of `state` at time `t` when one is due, and delivers those whose delay
