@@ -474,7 +474,9 @@ fn every_shipped_scenario_is_inside_the_bounds_and_cheap() {
             let text = std::fs::read_to_string(&path).expect("readable");
             let s = accepted(&text);
             let cost = s.cost();
-            assert_eq!(cost.physics_steps_per_control_step, 18, "{}", path.display());
+            // 1 kHz over 55 Hz; the paper preset's 4 kHz rate loop (P §VII-A) over 55 Hz.
+            let want = if s.plant().rate_loop.rate_hz == 4000.0 { 73 } else { 18 };
+            assert_eq!(cost.physics_steps_per_control_step, want, "{}", path.display());
             assert_eq!(cost.control_steps_per_episode, s.total_steps() as u64);
             assert!(cost.bytes_per_env < 16 << 10, "{}: {cost:?}", path.display());
             n += 1;
