@@ -1,7 +1,7 @@
 //! One closed-loop flight: the reference, the controller and the plant, stepped at the
 //! control rate.
 
-use crate::control::{ControlOutput, Controller, ControllerParams, Estimate, RateCommand};
+use crate::control::{ControlOutput, Controller, ControllerParams, Estimate, Predictor, RateCommand};
 use crate::crash::{Crash, CrashLimits};
 use crate::frames::{Quat, Vec3};
 use crate::initial::InitialOffset;
@@ -51,6 +51,8 @@ pub struct Flight {
     nominal_mass: f64,
     /// The start relative to the reference, drawn at every reset.
     initial: InitialOffset,
+    /// The controller's latency compensation, when it has one.
+    predictor: Option<Predictor>,
 }
 
 impl Flight {
@@ -72,6 +74,7 @@ impl Flight {
             crashed: None,
             nominal_mass,
             initial: InitialOffset::default(),
+            predictor: predictor(&controller),
         };
         flight.plant.set_model_mass(flight.model_mass());
         flight
@@ -100,6 +103,9 @@ impl Flight {
         }
         state.rotor_thrust = self.plant.trimmed_rotors(&state.w, &cmd);
         self.plant.reset(state, 0.0, cmd, seed);
+        if let Some(p) = &mut self.predictor {
+            p.reset(0.0, cmd);
+        }
         self.crashed = None;
     }
 
@@ -119,6 +125,7 @@ impl Flight {
     pub fn set_controller(&mut self, params: ControllerParams) {
         self.controller = Controller::new(params);
         self.plant.set_model_mass(self.model_mass());
+        self.predictor = predictor(&params);
     }
 
     /// Simulated time, s.
@@ -158,11 +165,21 @@ impl Flight {
 
     /// Draws the state estimate the controller sees now (advancing the noise stream) and the
     /// baseline controller's output for it.
+    /// With latency compensation, the estimate is the one predicted ahead by the compensated
+    /// latency, flown against the reference as far ahead.
     pub fn observe(&mut self) -> (Estimate, ControlOutput) {
-        let flat = self.reference_now();
-        let est = self.plant.estimate();
+        let now = self.plant.time();
+        let mut est = self.plant.estimate();
+        let ahead = match &mut self.predictor {
+            Some(p) => {
+                est = p.predict(&est, now);
+                p.horizon()
+            }
+            None => 0.0,
+        };
+        let flat = if ahead > 0.0 { self.reference.sample(now + ahead) } else { self.reference_now() };
         let out = if self.controller.params().rate_feedforward_midpoint {
-            let mid = self.reference.sample(self.plant.time() + 0.5 * self.control_dt);
+            let mid = self.reference.sample(now + ahead + 0.5 * self.control_dt);
             self.controller.compute_split(&flat, &mid, &est)
         } else {
             self.controller.compute(&flat, &est)
@@ -201,6 +218,9 @@ impl Flight {
             e_p: (s.p - flat.p).norm(),
             drag: self.plant.drag_acceleration(),
         };
+        if let Some(p) = &mut self.predictor {
+            p.send(self.plant.time(), cmd);
+        }
         self.plant.send(cmd);
         self.plant.advance(self.control_dt);
         let after = self.plant.state().p;
@@ -213,4 +233,9 @@ impl Flight {
         let out = self.nominal();
         self.apply(out.command)
     }
+}
+
+/// The latency compensation `params` ask for, if any.
+fn predictor(params: &ControllerParams) -> Option<Predictor> {
+    (params.latency_compensation > 0.0).then(|| Predictor::new(params.latency_compensation))
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use proptest::prelude::*;
 use quadzen_sim::control::DragCoefficients;
-use quadzen_sim::plant::{Actuation, DragModel, NoiseParams, RateLoopParams, WindParams};
+use quadzen_sim::plant::{Actuation, DragModel, EstimateParams, NoiseParams, RateLoopParams, WindParams};
 use quadzen_sim::scenario::bounds::{self, BOUNDS, Bound, LENGTHS, LIMITS};
 use quadzen_sim::scenario::{ControllerSpec, EpisodeSpec, PlantPreset, PlantSpec, ScenarioFile};
 use quadzen_sim::scenario::{EnvSpec, Randomize};
@@ -132,6 +132,8 @@ fn full_files() -> Vec<ScenarioFile> {
         latency: Some(0.0),
         noise: Some(NoiseParams::default()),
         wind: Some(WindParams::default()),
+        estimate: Some(EstimateParams::default()),
+        thrust_error: Some(0.0),
     };
     let range = Some([1.0, 1.0]);
     let env = EnvSpec {
@@ -475,7 +477,9 @@ fn every_shipped_scenario_is_inside_the_bounds_and_cheap() {
             let text = std::fs::read_to_string(&path).expect("readable");
             let s = accepted(&text);
             let cost = s.cost();
-            assert_eq!(cost.physics_steps_per_control_step, 18, "{}", path.display());
+            // 1 kHz over 55 Hz; the paper preset's 4 kHz rate loop (P §VII-A) over 55 Hz.
+            let want = if s.plant().rate_loop.rate_hz == 4000.0 { 73 } else { 18 };
+            assert_eq!(cost.physics_steps_per_control_step, want, "{}", path.display());
             assert_eq!(cost.control_steps_per_episode, s.total_steps() as u64);
             assert!(cost.bytes_per_env < 16 << 10, "{}: {cost:?}", path.display());
             n += 1;

@@ -6,10 +6,12 @@ mod drag_coefficients;
 mod flatness;
 mod gains;
 mod position;
+mod predictor;
 
 pub use drag_coefficients::DragCoefficients;
 pub use flatness::{HEADING_BAND, ReferenceInputs, reference_inputs};
 pub use gains::Gains;
+pub use predictor::{Predictor, RATE_TIME_CONSTANT, THRUST_TIME_CONSTANT};
 
 use serde::{Deserialize, Serialize};
 
@@ -80,11 +82,21 @@ pub struct ControllerParams {
     /// becomes rotor thrust as `mass * c_cmd` on board. `None` is the plant's nominal mass (the
     /// scenario's, before randomisation), so a randomised or mistyped mass is a real mismatch.
     pub mass: Option<f64>,
+    /// Latency the controller compensates by forward prediction, s (`control/predictor.rs`):
+    /// it flies the estimate predicted this far ahead against the reference as far ahead.
+    /// The paper: 0.032 (P §VII-A). 0: none.
+    pub latency_compensation: f64,
 }
 
 impl Default for ControllerParams {
     fn default() -> Self {
-        Self { drag: DragCoefficients::NONE, gains: Gains::default(), rate_feedforward_midpoint: true, mass: None }
+        Self {
+            drag: DragCoefficients::NONE,
+            gains: Gains::default(),
+            rate_feedforward_midpoint: true,
+            mass: None,
+            latency_compensation: 0.0,
+        }
     }
 }
 

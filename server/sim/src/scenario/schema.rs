@@ -8,7 +8,7 @@ use super::EnvSpec;
 use crate::control::{ControllerParams, DragCoefficients, Gains};
 use crate::crash::CrashLimits;
 use crate::initial::InitialOffset;
-use crate::plant::{Actuation, DragModel, NoiseParams, PlantParams, RateLoopParams, WindParams};
+use crate::plant::{Actuation, DragModel, EstimateParams, NoiseParams, PlantParams, RateLoopParams, WindParams};
 use crate::trajectory::{HeadingSpec, PathSpec};
 use crate::vehicle::VehicleParams;
 
@@ -86,13 +86,16 @@ pub enum PlantPreset {
     /// With the effects the model leaves out (`PlantParams::realistic`).
     #[default]
     Realistic,
+    /// The realistic plant plus the error sources of the paper's real flights
+    /// (`PlantParams::paper`, `docs/plant.md#the-paper-preset`).
+    Paper,
 }
 
 /// The `[plant]` section: a preset plus any field overridden.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlantSpec {
-    /// `ideal` or `realistic` (default).
+    /// `ideal`, `realistic` (default) or `paper`.
     #[serde(default)]
     pub preset: PlantPreset,
     /// The true drag, spelt as `[controller] drag` is: `{ dx, dy, dz, kh }` (d in 1/s, at
@@ -118,6 +121,10 @@ pub struct PlantSpec {
     pub noise: Option<NoiseParams>,
     /// Wind.
     pub wind: Option<WindParams>,
+    /// Sampling and delay of the state estimate.
+    pub estimate: Option<EstimateParams>,
+    /// Relative error of the rotors' thrust.
+    pub thrust_error: Option<f64>,
 }
 
 impl PlantSpec {
@@ -126,6 +133,7 @@ impl PlantSpec {
         let mut p = match self.preset {
             PlantPreset::Ideal => PlantParams::ideal(),
             PlantPreset::Realistic => PlantParams::realistic(),
+            PlantPreset::Paper => PlantParams::paper(),
         };
         p.vehicle = vehicle.clone();
         if let Some(d) = self.drag {
@@ -161,6 +169,12 @@ impl PlantSpec {
         }
         if let Some(x) = self.wind {
             p.wind = x;
+        }
+        if let Some(x) = self.estimate {
+            p.estimate = x;
+        }
+        if let Some(x) = self.thrust_error {
+            p.thrust_error = x;
         }
         p.validate()?;
         Ok(p)
@@ -207,6 +221,8 @@ pub struct ControllerSpec {
     /// The mass the controller believes, kg (`ControllerParams::mass`); default the plant's.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mass: Option<f64>,
+    /// Latency compensated by forward prediction, s (`ControllerParams::latency_compensation`).
+    pub latency_compensation: f64,
 }
 
 impl Default for ControllerSpec {
@@ -218,6 +234,7 @@ impl Default for ControllerSpec {
             gains: Gains::default(),
             rate_feedforward_midpoint: true,
             mass: None,
+            latency_compensation: 0.0,
         }
     }
 }
@@ -320,6 +337,7 @@ impl ControllerSpec {
                 ),
             ));
         }
+        b::LATENCY_COMPENSATION.check(self.latency_compensation)?;
         self.drag.validate()?;
         if let Some(m) = self.mass {
             b::CONTROLLER_MASS.check(m)?;
@@ -335,6 +353,7 @@ impl ControllerSpec {
             gains: self.gains,
             rate_feedforward_midpoint: self.rate_feedforward_midpoint,
             mass: self.mass,
+            latency_compensation: self.latency_compensation,
         }
     }
 }
