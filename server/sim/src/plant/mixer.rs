@@ -22,6 +22,11 @@ pub struct Mixer {
     kappa: f64,
     f_min: f64,
     f_max: f64,
+    /// The allocation's column magnitudes 1 / (4 l_y), 1 / (4 l_x), 1 / (4 kappa): each rotor's
+    /// entry is one of them times its sign, which is the same number as dividing the sign.
+    roll_gain: f64,
+    pitch_gain: f64,
+    yaw_gain: f64,
 }
 
 impl Mixer {
@@ -33,6 +38,9 @@ impl Mixer {
             kappa: vehicle.yaw_moment_ratio,
             f_min: vehicle.rotor_thrust_min,
             f_max: vehicle.rotor_thrust_max(),
+            roll_gain: 1.0 / (4.0 * vehicle.arm_y),
+            pitch_gain: 1.0 / (4.0 * vehicle.arm_x),
+            yaw_gain: 1.0 / (4.0 * vehicle.yaw_moment_ratio),
         }
     }
 
@@ -52,18 +60,45 @@ impl Mixer {
 
     /// Rotor thrusts within [f_min, f_max] for a collective thrust (N) and body torque (N m).
     /// Without saturation, `unmix(mix(T, tau)) == (T, tau)`.
+    #[inline]
     pub fn mix(&self, thrust: f64, tau: &Vec3) -> [f64; 4] {
+        // Away from the limits no step of the allocation below changes anything, and the
+        // rotor thrusts are its last line evaluated directly: the same operations on the same
+        // numbers, so bit for bit the same result. The margin (far above rounding, far below
+        // anything physical) keeps the yaw bounds, which are computed with rounding, from
+        // deciding a case that is this close.
+        let rp = self.roll_pitch(tau);
+        let (lo, hi) = min_max(&rp);
+        let base = thrust / 4.0;
+        let margin = 1e-9 * (self.f_max - self.f_min);
+        if hi - lo <= self.f_max - self.f_min && base >= self.f_min - lo && base <= self.f_max - hi {
+            let f: [f64; 4] = std::array::from_fn(|i| base + rp[i] + self.yaw(i) * tau.z);
+            if f.iter().all(|fi| *fi > self.f_min + margin && *fi < self.f_max - margin) {
+                return f;
+            }
+        }
+        self.mix_saturating(thrust, tau)
+    }
+
+    /// Each rotor's share of the roll and pitch torques.
+    #[inline]
+    fn roll_pitch(&self, tau: &Vec3) -> [f64; 4] {
+        std::array::from_fn(|i| SIGN_Y[i] * self.roll_gain * tau.x + -SIGN_X[i] * self.pitch_gain * tau.y)
+    }
+
+    /// The allocation's yaw entry of rotor `i`.
+    #[inline]
+    fn yaw(&self, i: usize) -> f64 {
+        SPIN[i] * self.yaw_gain
+    }
+
+    /// `mix` in every case, limits included.
+    fn mix_saturating(&self, thrust: f64, tau: &Vec3) -> [f64; 4] {
         // The allocation is orthogonal for this layout, so each input has its own column.
-        let roll = |i: usize| SIGN_Y[i] / (4.0 * self.arm_y);
-        let pitch = |i: usize| -SIGN_X[i] / (4.0 * self.arm_x);
-        let yaw = |i: usize| SPIN[i] / (4.0 * self.kappa);
         let span = self.f_max - self.f_min;
 
         // 1. Roll and pitch: scale them down only if their spread alone exceeds the range.
-        let mut rp = [0.0; 4];
-        for (i, d) in rp.iter_mut().enumerate() {
-            *d = roll(i) * tau.x + pitch(i) * tau.y;
-        }
+        let mut rp = self.roll_pitch(tau);
         let (lo, hi) = min_max(&rp);
         if hi - lo > span {
             let k = span / (hi - lo);
@@ -79,7 +114,7 @@ impl Mixer {
         let mut tau_z_hi = f64::INFINITY;
         for (i, d) in rp.iter().enumerate() {
             let f = base + d;
-            let k = yaw(i);
+            let k = self.yaw(i);
             let (a, b) = ((self.f_min - f) / k, (self.f_max - f) / k);
             tau_z_lo = tau_z_lo.max(a.min(b));
             tau_z_hi = tau_z_hi.min(a.max(b));
@@ -88,7 +123,7 @@ impl Mixer {
 
         let mut f = [0.0; 4];
         for i in 0..4 {
-            f[i] = (base + rp[i] + yaw(i) * tau_z).clamp(self.f_min, self.f_max);
+            f[i] = (base + rp[i] + self.yaw(i) * tau_z).clamp(self.f_min, self.f_max);
         }
         f
     }
@@ -132,6 +167,32 @@ mod tests {
                 prop_assert!(fi >= m.f_min - 1e-12 && fi <= m.f_max + 1e-12);
             }
         }
+    }
+
+    /// The shortcut of `mix` away from the limits gives the full allocation's thrusts bit for
+    /// bit, with the largest or smallest rotor thrust anywhere from 1 mN inside its limit to
+    /// 1 mN beyond it. Catches: a shortcut that computes the thrusts differently, or takes a
+    /// case the limits must decide.
+    #[test]
+    fn the_unsaturated_shortcut_is_the_full_allocation_bit_for_bit() {
+        let m = mixer();
+        let span = m.f_max - m.f_min;
+        let mut compared = 0;
+        for k in 0..400 {
+            let x = f64::from(k);
+            let tau = Vec3::new(0.05 * (0.7 * x).sin(), 0.05 * (1.3 * x).cos(), 0.01 * (0.3 * x).sin());
+            // Put the largest (or the smallest) rotor thrust `gap` inside its limit.
+            let offsets: [f64; 4] = std::array::from_fn(|i| m.roll_pitch(&tau)[i] + m.yaw(i) * tau.z);
+            let (lo, hi) = min_max(&offsets);
+            for gap in [-1e-3, -1e-12, 0.0, 1e-15, 1e-12, 1e-10, 0.5e-9 * span, 2e-9 * span, 1e-6, 1e-3] {
+                for thrust in [4.0 * (m.f_max - gap - hi), 4.0 * (m.f_min + gap - lo)] {
+                    let (fast, full) = (m.mix(thrust, &tau), m.mix_saturating(thrust, &tau));
+                    assert_eq!(fast.map(f64::to_bits), full.map(f64::to_bits), "tau {tau:?}, thrust {thrust}");
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 400 * 20);
     }
 
     #[test]

@@ -2,10 +2,12 @@
 //! (drag growing with rotor speed, motors, rate loop and mixer, latency, noise, wind).
 //!
 //! The plant takes rate commands (`RateCommand`) and gives state estimates; all time inside
-//! it advances in fixed physics steps of the rate loop's period, integrated with RK4.
+//! it advances in fixed physics steps of the rate loop's period, integrated with RK4 (the
+//! motors in closed form, `motors`).
 
 mod latency;
 mod mixer;
+mod motors;
 mod noise;
 mod params;
 mod rate_loop;
@@ -24,9 +26,9 @@ use crate::control::{Estimate, RateCommand};
 use crate::frames::{GRAVITY, Vec3};
 use latency::Latency;
 pub(crate) use latency::queue_bytes as latency_queue_bytes;
+use motors::{Motors, RotorForces, RotorModel};
 use rate_loop::RateLoop;
-use rigid_body::Inputs;
-use state::RawState;
+use rigid_body::{Drive, Inputs};
 use wind::Wind;
 
 /// The number of equal physics steps `Plant::advance(duration)` takes at the rate loop's
@@ -57,6 +59,11 @@ pub struct Plant {
     rotor_cmd: [f64; 4],
     /// The command in effect during the last physics step.
     active_cmd: RateCommand,
+    motors: Motors,
+    rotor_model: RotorModel,
+    /// `rotor_model`'s forces for `state.rotor_thrust`, once known: the start of a physics
+    /// step is the end of the last one.
+    forces_now: Option<RotorForces>,
 }
 
 impl Plant {
@@ -79,6 +86,9 @@ impl Plant {
             torque_b: Vec3::from(params.torque_drag_b),
             rotor_cmd: [hover; 4],
             active_cmd: RateCommand::default(),
+            motors: Motors::new(&params),
+            rotor_model: RotorModel::new(&params),
+            forces_now: None,
             params,
         }
     }
@@ -95,6 +105,7 @@ impl Plant {
         self.active_cmd = cmd;
         self.rate_loop.reset();
         self.rotor_cmd = state.rotor_thrust;
+        self.forces_now = None;
     }
 
     /// The parameters.
@@ -181,44 +192,36 @@ impl Plant {
         let cmd = self.latency.active(self.t);
         self.active_cmd = cmd;
         let vehicle = &self.params.vehicle;
-        let actuation = match self.params.actuation {
-            Actuation::Ideal => rigid_body::Actuation::Ideal { cmd, kp: Vec3::from(self.params.rate_loop.kp) },
+        let kp = Vec3::from(self.params.rate_loop.kp);
+        // The actuation at the step's start, middle and end (the RK4 stages' times).
+        let forces: [RotorForces; 3];
+        let drives = match self.params.actuation {
+            Actuation::Ideal => [Drive::Ideal { cmd: &cmd, kp: &kp, drag: &self.drag }; 3],
             Actuation::Rotors => {
                 let tau = self.rate_loop.torque(&cmd, &self.state.w, &self.inertia, dt);
                 self.rotor_cmd = self.mixer.mix(vehicle.mass * cmd.c_cmd, &tau);
-                let motor_tau = if self.params.motor_lag { vehicle.motor_time_constant } else { 0.0 };
-                if motor_tau <= 0.0 {
+                if self.motors.lag() {
+                    let f0 = self.state.rotor_thrust;
+                    let (f_half, f_end) = self.motors.response(&f0, &self.rotor_cmd, dt);
+                    let start = self.forces_now.unwrap_or_else(|| self.rotor_model.forces(&f0));
+                    forces = [start, self.rotor_model.forces(&f_half), self.rotor_model.forces(&f_end)];
+                    self.state.rotor_thrust = f_end;
+                } else {
+                    forces = [self.rotor_model.forces(&self.rotor_cmd); 3];
                     self.state.rotor_thrust = self.rotor_cmd;
                 }
-                rigid_body::Actuation::Rotors {
-                    f_cmd: self.rotor_cmd,
-                    motor_tau,
-                    arm: (vehicle.arm_x, vehicle.arm_y),
-                    kappa: vehicle.yaw_moment_ratio,
-                    sqrt_f_hover: (vehicle.mass * GRAVITY / 4.0).sqrt(),
-                    gyro: self.params.gyroscopic.then_some((vehicle.thrust_coefficient, vehicle.rotor_inertia)),
-                }
+                self.forces_now = Some(forces[2]);
+                forces.each_ref().map(Drive::Rotors)
             }
         };
+        let ab_zero = self.torque_a == Vec3::zeros() && self.torque_b == Vec3::zeros();
         let inputs = Inputs {
             inertia: &self.inertia,
-            drag: &self.drag,
             kh: self.params.kh,
-            drag_model: self.params.drag_model,
-            a: &self.torque_a,
-            b: &self.torque_b,
+            torque_ab: (!ab_zero).then_some((&self.torque_a, &self.torque_b)),
             wind: self.wind.velocity(),
-            mass: vehicle.mass,
-            actuation,
         };
-        let x0 = RawState::from_state(&self.state);
-        let k1 = rigid_body::derivative(&x0, &inputs);
-        let k2 = rigid_body::derivative(&x0.add_scaled(&k1, 0.5 * dt), &inputs);
-        let k3 = rigid_body::derivative(&x0.add_scaled(&k2, 0.5 * dt), &inputs);
-        let k4 = rigid_body::derivative(&x0.add_scaled(&k3, dt), &inputs);
-        let x1 =
-            x0.add_scaled(&k1, dt / 6.0).add_scaled(&k2, dt / 3.0).add_scaled(&k3, dt / 3.0).add_scaled(&k4, dt / 6.0);
-        self.state = x1.into_state();
+        rigid_body::step(&mut self.state, dt, &inputs, drives);
         self.wind.advance(dt, &mut self.rng_wind);
         self.t += dt;
     }

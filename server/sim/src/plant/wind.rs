@@ -13,6 +13,11 @@ pub(crate) struct Wind {
     std: Vec3,
     tau: f64,
     gust: Vec3,
+    /// The step the factors below were computed for, s (NaN before the first), and the
+    /// OU discretisation's exp(-dt / tau) and sqrt(1 - exp(-2 dt / tau)) for it.
+    dt: f64,
+    phi: f64,
+    k: f64,
 }
 
 impl Wind {
@@ -22,6 +27,9 @@ impl Wind {
             std: Vec3::from(params.gust_std),
             tau: params.gust_time_constant,
             gust: Vec3::zeros(),
+            dt: f64::NAN,
+            phi: 0.0,
+            k: 0.0,
         }
     }
 
@@ -37,9 +45,12 @@ impl Wind {
     /// Advances the gusts by `dt` with the exact discretisation of the OU process.
     pub fn advance(&mut self, dt: f64, rng: &mut ChaCha8Rng) {
         if self.has_gusts() {
-            let phi = (-dt / self.tau).exp();
-            let k = (1.0 - phi * phi).sqrt();
-            self.gust = phi * self.gust + k * self.std.component_mul(&normal3(rng));
+            if dt != self.dt {
+                self.dt = dt;
+                self.phi = (-dt / self.tau).exp();
+                self.k = (1.0 - self.phi * self.phi).sqrt();
+            }
+            self.gust = self.phi * self.gust + self.k * self.std.component_mul(&normal3(rng));
         }
     }
 
