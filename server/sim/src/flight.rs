@@ -45,6 +45,9 @@ pub struct Flight {
     control_dt: f64,
     crash: CrashLimits,
     crashed: Option<Crash>,
+    /// The reference sampled at the last time it was asked for, which the next question
+    /// usually repeats: a control step ends where the next one starts.
+    sampled: Option<(f64, FlatOutput)>,
 }
 
 impl Flight {
@@ -63,6 +66,7 @@ impl Flight {
             control_dt: 1.0 / control_hz,
             crash,
             crashed: None,
+            sampled: None,
         }
     }
 
@@ -76,12 +80,14 @@ impl Flight {
         state.rotor_thrust = self.plant.trimmed_rotors(&state.w, &cmd);
         self.plant.reset(state, 0.0, cmd, seed);
         self.crashed = None;
+        self.sampled = None;
     }
 
     /// Replaces the reference (for example with a new random trajectory); takes effect at
     /// the next `reset`.
     pub fn set_reference(&mut self, reference: Reference) {
         self.reference = reference;
+        self.sampled = None;
     }
 
     /// Replaces the controller's parameters.
@@ -101,7 +107,18 @@ impl Flight {
 
     /// The reference now.
     pub fn reference_now(&self) -> FlatOutput {
-        self.reference.sample(self.plant.time())
+        let t = self.plant.time();
+        match self.sampled {
+            Some((at, flat)) if at == t => flat,
+            _ => self.reference.sample(t),
+        }
+    }
+
+    /// `reference_now`, kept for the next call at the same time.
+    fn sample_now(&mut self) -> FlatOutput {
+        let flat = self.reference_now();
+        self.sampled = Some((self.plant.time(), flat));
+        flat
     }
 
     /// The reference trajectory.
@@ -127,7 +144,7 @@ impl Flight {
     /// Draws the state estimate the controller sees now (advancing the noise stream) and the
     /// baseline controller's output for it.
     pub fn observe(&mut self) -> (Estimate, ControlOutput) {
-        let flat = self.reference_now();
+        let flat = self.sample_now();
         let est = self.plant.estimate();
         let out = if self.controller.params().rate_feedforward_midpoint {
             let mid = self.reference.sample(self.plant.time() + 0.5 * self.control_dt);
@@ -151,7 +168,7 @@ impl Flight {
 
     /// Sends `cmd` and advances one control period. Returns the record of the step's start.
     pub fn apply(&mut self, cmd: RateCommand) -> StepRecord {
-        let flat = self.reference_now();
+        let flat = self.sample_now();
         let s = *self.plant.state();
         let record = StepRecord {
             t: self.plant.time(),
@@ -170,7 +187,8 @@ impl Flight {
         self.plant.send(cmd);
         self.plant.advance(self.control_dt);
         let after = self.plant.state().p;
-        self.crashed = self.crash.check(&after, &self.reference_now().p);
+        let p_ref = self.sample_now().p;
+        self.crashed = self.crash.check(&after, &p_ref);
         record
     }
 

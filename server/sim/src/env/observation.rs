@@ -109,7 +109,7 @@ impl ObsPart {
                 }
             }
             Self::BodyRate => w.put3(&x.est.w),
-            Self::RefAhead(h) => w.put3(&(x.reference.sample(x.t + h).p - x.est.p)),
+            Self::RefAhead(h) => w.put3(&(x.reference.position(x.t + h) - x.est.p)),
             Self::LastAction => x.last_action.iter().for_each(|a| w.put(f64::from(*a))),
             Self::Nominal => {
                 w.put(x.nominal.c_cmd);

@@ -122,6 +122,19 @@ impl RandomSines {
         self.derivative_bound(2)
     }
 
+    /// The position at `t`: `jet(t)`'s first entry, by the same operations in the same order
+    /// (`sin` is the sine `sin_cos` gives).
+    #[inline]
+    pub(crate) fn position(&self, t: f64) -> Vec3 {
+        let mut p = self.center;
+        for (i, terms) in self.axes.iter().enumerate() {
+            for term in terms {
+                p[i] += term.amplitude * (term.omega * t + term.phase).sin();
+            }
+        }
+        p
+    }
+
     /// Position and its time derivatives up to snap at `t`.
     #[inline]
     pub(crate) fn jet(&self, t: f64) -> Jet {
@@ -311,6 +324,20 @@ mod tests {
                 let fd = (plus.0[n] - minus.0[n]) / (2.0 * h);
                 let err = (fd - jet.0[n + 1]).norm();
                 assert!(err < 1e-6 * (1.0 + jet.0[n + 1].norm()), "order {}", n + 1);
+            }
+        }
+    }
+
+    /// The observation's look-aheads take `position`, the controller `jet`: a policy must see
+    /// the very reference the flight flies, so they agree bit for bit (seeds, times over a
+    /// long episode and negative ones, where sines and the phase grow large).
+    #[test]
+    fn position_is_the_jets_position_bit_for_bit() {
+        for seed in 0..20 {
+            let sines = RandomSines::draw(&params(), seed);
+            for k in -200..2000 {
+                let t = 0.0173 * f64::from(k) + 1e-3 * seed as f64;
+                assert_eq!(sines.position(t), sines.jet(t).0[0], "seed {seed}, t = {t}");
             }
         }
     }

@@ -64,6 +64,16 @@ impl Reference {
         FlatOutput { p, v, a, j, s, psi: heading.psi, psi_dot: heading.psi_dot, psi_ddot: heading.psi_ddot }
     }
 
+    /// The position at time `t` (s), m: `sample(t).p` bit for bit, without the derivatives
+    /// and the heading where the path allows (the observation's look-aheads need no more).
+    #[inline]
+    pub fn position(&self, t: f64) -> Vec3 {
+        match &self.motion {
+            Motion::Random(sines) => sines.position(t),
+            Motion::Hover(_) | Motion::Circle(..) | Motion::Lemniscate(..) => self.sample(t).p,
+        }
+    }
+
     /// The duration of one loop (s) for a circle or lemniscate flown at constant speed; `None`
     /// for hover, speed ramps and random trajectories, which do not repeat.
     ///
