@@ -53,6 +53,9 @@ pub struct Flight {
     initial: InitialOffset,
     /// The controller's latency compensation, when it has one.
     predictor: Option<Predictor>,
+    /// The reference sampled at the last time it was asked for, which the next question
+    /// usually repeats: a control step ends where the next one starts.
+    sampled: Option<(f64, FlatOutput)>,
 }
 
 impl Flight {
@@ -75,6 +78,7 @@ impl Flight {
             nominal_mass,
             initial: InitialOffset::default(),
             predictor: predictor(&controller),
+            sampled: None,
         };
         flight.plant.set_model_mass(flight.model_mass());
         flight
@@ -107,6 +111,7 @@ impl Flight {
             p.reset(0.0, cmd);
         }
         self.crashed = None;
+        self.sampled = None;
     }
 
     /// Sets where the flight starts relative to the reference; takes effect at the next
@@ -119,6 +124,7 @@ impl Flight {
     /// the next `reset`.
     pub fn set_reference(&mut self, reference: Reference) {
         self.reference = reference;
+        self.sampled = None;
     }
 
     /// Replaces the controller's parameters.
@@ -140,7 +146,18 @@ impl Flight {
 
     /// The reference now.
     pub fn reference_now(&self) -> FlatOutput {
-        self.reference.sample(self.plant.time())
+        let t = self.plant.time();
+        match self.sampled {
+            Some((at, flat)) if at == t => flat,
+            _ => self.reference.sample(t),
+        }
+    }
+
+    /// `reference_now`, kept for the next call at the same time.
+    fn sample_now(&mut self) -> FlatOutput {
+        let flat = self.reference_now();
+        self.sampled = Some((self.plant.time(), flat));
+        flat
     }
 
     /// The reference trajectory.
@@ -177,7 +194,7 @@ impl Flight {
             }
             None => 0.0,
         };
-        let flat = if ahead > 0.0 { self.reference.sample(now + ahead) } else { self.reference_now() };
+        let flat = if ahead > 0.0 { self.reference.sample(now + ahead) } else { self.sample_now() };
         let out = if self.controller.params().rate_feedforward_midpoint {
             let mid = self.reference.sample(now + ahead + 0.5 * self.control_dt);
             self.controller.compute_split(&flat, &mid, &est)
@@ -202,7 +219,7 @@ impl Flight {
 
     /// Sends `cmd` and advances one control period. Returns the record of the step's start.
     pub fn apply(&mut self, cmd: RateCommand) -> StepRecord {
-        let flat = self.reference_now();
+        let flat = self.sample_now();
         let s = *self.plant.state();
         let record = StepRecord {
             t: self.plant.time(),
@@ -224,7 +241,8 @@ impl Flight {
         self.plant.send(cmd);
         self.plant.advance(self.control_dt);
         let after = self.plant.state().p;
-        self.crashed = self.crash.check(&after, &self.reference_now().p);
+        let p_ref = self.sample_now().p;
+        self.crashed = self.crash.check(&after, &p_ref);
         record
     }
 
