@@ -227,3 +227,62 @@ pub struct RenderReply<'a> {
 fn owned_bytes<'de, 'a, D: serde::Deserializer<'de>>(d: D) -> Result<Cow<'a, [u8]>, D::Error> {
     serde_bytes::ByteBuf::deserialize(d).map(|b| Cow::Owned(b.into_vec()))
 }
+
+impl BatchReply<'_> {
+    /// The reply's bytes, exactly as [`encode`](crate::encode) writes them, with each column
+    /// copied as one block of little-endian values rather than one serde call per element: at
+    /// 1024 envs that is most of the cost of a reply.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let f32s = [
+            &self.obs,
+            &self.reward,
+            &self.t,
+            &self.e_p,
+            &self.ref_speed,
+            &self.privileged,
+            &self.command,
+            &self.final_obs,
+        ];
+        let u8s = [&self.terminated, &self.truncated, &self.crash, &self.final_mask, &self.reset_mask];
+        let len =
+            8 + f32s.iter().map(|c| 8 + 4 * c.len()).sum::<usize>() + u8s.iter().map(|c| 8 + c.len()).sum::<usize>();
+        let mut out = Vec::with_capacity(len);
+        out.extend_from_slice(&self.num_envs.to_le_bytes());
+        out.extend_from_slice(&self.obs_len.to_le_bytes());
+        // Wire order (the struct's).
+        put_f32s(&mut out, &self.obs);
+        put_f32s(&mut out, &self.reward);
+        put_u8s(&mut out, &self.terminated);
+        put_u8s(&mut out, &self.truncated);
+        put_f32s(&mut out, &self.t);
+        put_f32s(&mut out, &self.e_p);
+        put_f32s(&mut out, &self.ref_speed);
+        put_u8s(&mut out, &self.crash);
+        put_f32s(&mut out, &self.privileged);
+        put_f32s(&mut out, &self.command);
+        put_f32s(&mut out, &self.final_obs);
+        put_u8s(&mut out, &self.final_mask);
+        put_u8s(&mut out, &self.reset_mask);
+        debug_assert_eq!(out.len(), len);
+        out
+    }
+}
+
+/// A sequence's length, as bincode writes it (u64, little-endian).
+fn put_len(out: &mut Vec<u8>, len: usize) {
+    out.extend_from_slice(&(len as u64).to_le_bytes());
+}
+
+fn put_f32s(out: &mut Vec<u8>, xs: &[f32]) {
+    put_len(out, xs.len());
+    let start = out.len();
+    out.resize(start + 4 * xs.len(), 0);
+    for (dst, x) in out[start..].chunks_exact_mut(4).zip(xs) {
+        dst.copy_from_slice(&x.to_le_bytes());
+    }
+}
+
+fn put_u8s(out: &mut Vec<u8>, xs: &[u8]) {
+    put_len(out, xs.len());
+    out.extend_from_slice(xs);
+}

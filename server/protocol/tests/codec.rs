@@ -92,3 +92,40 @@ fn a_request_over_the_limit_is_refused_before_decoding() {
     bytes.resize(MAX_REQUEST_BYTES + 1, 0);
     assert!(matches!(decode_request::<Hello>(&bytes), Err(DecodeError::TooLarge(n)) if n == MAX_REQUEST_BYTES + 1));
 }
+
+fn f32s(max: usize) -> impl Strategy<Value = Vec<f32>> {
+    proptest::collection::vec(any::<f32>(), 0..max)
+}
+
+fn u8s(max: usize) -> impl Strategy<Value = Vec<u8>> {
+    proptest::collection::vec(any::<u8>(), 0..max)
+}
+
+proptest! {
+    #[test]
+    fn the_bulk_batch_reply_encoder_writes_bincodes_bytes(
+        (num_envs, obs_len) in (any::<u32>(), any::<u32>()),
+        (obs, reward, t, e_p, ref_speed, privileged, command, final_obs) in
+            (f32s(64), f32s(8), f32s(8), f32s(8), f32s(8), f32s(32), f32s(16), f32s(64)),
+        (terminated, truncated, crash, final_mask, reset_mask) in (u8s(8), u8s(8), u8s(8), u8s(8), u8s(8)),
+    ) {
+        let reply = BatchReply {
+            num_envs,
+            obs_len,
+            obs: Cow::Owned(obs),
+            reward: Cow::Owned(reward),
+            terminated: Cow::Owned(terminated),
+            truncated: Cow::Owned(truncated),
+            t: Cow::Owned(t),
+            e_p: Cow::Owned(e_p),
+            ref_speed: Cow::Owned(ref_speed),
+            crash: Cow::Owned(crash),
+            privileged: Cow::Owned(privileged),
+            command: Cow::Owned(command),
+            final_obs: Cow::Owned(final_obs),
+            final_mask: Cow::Owned(final_mask),
+            reset_mask: Cow::Owned(reset_mask),
+        };
+        prop_assert_eq!(reply.to_bytes(), encode(&reply));
+    }
+}
