@@ -2,7 +2,7 @@
 //! here, so every case is testable directly.
 
 use std::borrow::Cow;
-use std::sync::Arc;
+use std::sync::{Arc, TryLockError};
 
 use quadzen_protocol::{
     Autoreset, BatchReply, CloseReply, CloseRequest, DecodeError, ErrorCode, ErrorReply, Hello, HelloReply, MakeReply,
@@ -42,6 +42,13 @@ impl Default for Limits {
 /// 4096 envs of the realistic plant cost about 4096 x 18 physics steps a step; the default
 /// leaves room for finer plants at full size, and bounds one request to well under a second.
 pub const DEFAULT_MAX_STEP_COST: u64 = 4096 * 64;
+/// Most physics steps a step may cost to be answered where its query arrives, without a hop to
+/// a blocking thread (about 20 µs of simulation here): a few envs of the realistic plant, so a
+/// client's small steps hold the queryable no longer than Zenoh's own work on a query does.
+pub const INLINE_MAX_STEP_COST: u64 = 64;
+/// Largest request answered inline, bytes (a step of 64 envs; decoding it is the only work
+/// before the handle's cost is known).
+const INLINE_MAX_PAYLOAD: usize = 1 << 10;
 /// Longest client id, bytes (the client sends 32 hex digits).
 const MAX_CLIENT_ID_BYTES: usize = 128;
 /// Longest scenario in a `make`: a built-in name or inline TOML, bytes.
@@ -289,17 +296,13 @@ impl Server {
             req.client_id,
             Handle { batch, out: BatchOutput::default(), viewers, frames: render::Frames::default() },
             capacity,
+            steps,
         );
         Ok(encode(&MakeReply { handle, ..reply_tail }))
     }
 
     fn with_handle(&self, id: HandleId, f: impl FnOnce(&mut Handle) -> Reply) -> Reply {
-        let entry = self.registry.get(id).ok_or_else(|| {
-            ErrorReply::new(
-                ErrorCode::UnknownHandle,
-                format!("no environment handle {id:032x}: never made, closed, freed, or made on another server"),
-            )
-        })?;
+        let entry = self.registry.get(id).ok_or_else(|| unknown_handle(id))?;
         let mut h = lock(&entry.handle);
         f(&mut h)
     }
@@ -323,17 +326,43 @@ impl Server {
 
     fn step(&self, payload: &[u8]) -> Reply {
         let req: StepRequest = decode_request(payload).map_err(decode_err)?;
-        self.with_handle(req.handle, |h| {
-            let Handle { batch, out, viewers, frames } = h;
-            batch.step(&req.actions, out).map_err(env_err)?;
-            frames.after(batch, out);
-            if !viewers.is_empty()
-                && let Err(e) = view::after_step(viewers, batch, out)
-            {
-                stop_viewing(viewers, e);
-            }
-            Ok(batch_reply(batch, out))
-        })
+        self.with_handle(req.handle, |h| step_locked(h, &req.actions))
+    }
+
+    /// Answers a request at once if it is small and bounded: a `hello`, or a step of a handle
+    /// whose step costs at most [`INLINE_MAX_STEP_COST`] physics steps, is not viewed, and is not
+    /// busy (its lock is free). `None`: hand the request to a blocking thread (`handle`).
+    /// Never waits on a lock that a step may hold, and does no I/O.
+    pub fn handle_inline(&self, op: Operation, payload: &[u8]) -> Option<Reply> {
+        if payload.len() > INLINE_MAX_PAYLOAD {
+            return None;
+        }
+        match op {
+            Operation::Hello => Some(self.hello(payload)),
+            Operation::Step => self.step_inline(payload),
+            Operation::Make | Operation::Reset | Operation::Close | Operation::Render => None,
+        }
+    }
+
+    fn step_inline(&self, payload: &[u8]) -> Option<Reply> {
+        let req: StepRequest = match decode_request(payload) {
+            Ok(req) => req,
+            Err(e) => return Some(Err(decode_err(e))),
+        };
+        let Some(entry) = self.registry.get(req.handle) else { return Some(Err(unknown_handle(req.handle))) };
+        if entry.step_cost > INLINE_MAX_STEP_COST {
+            return None;
+        }
+        let mut h = match entry.handle.try_lock() {
+            Ok(h) => h,
+            Err(TryLockError::Poisoned(poisoned)) => poisoned.into_inner(),
+            Err(TryLockError::WouldBlock) => return None,
+        };
+        // A viewer logs over the network or to a file: not here.
+        if !h.viewers.is_empty() {
+            return None;
+        }
+        Some(step_locked(&mut h, &req.actions))
     }
 
     fn render(&self, payload: &[u8]) -> Reply {
@@ -354,13 +383,32 @@ impl Server {
     }
 }
 
+fn unknown_handle(id: HandleId) -> ErrorReply {
+    ErrorReply::new(
+        ErrorCode::UnknownHandle,
+        format!("no environment handle {id:032x}: never made, closed, freed, or made on another server"),
+    )
+}
+
+fn step_locked(h: &mut Handle, actions: &[f32]) -> Reply {
+    let Handle { batch, out, viewers, frames } = h;
+    batch.step(actions, out).map_err(env_err)?;
+    frames.after(batch, out);
+    if !viewers.is_empty()
+        && let Err(e) = view::after_step(viewers, batch, out)
+    {
+        stop_viewing(viewers, e);
+    }
+    Ok(batch_reply(batch, out))
+}
+
 fn batch_reply(batch: &TrackEnvBatch, out: &BatchOutput) -> Vec<u8> {
     // Only same-step autoreset has final observations; elsewhere they would be all zeros and,
     // at 1024 envs, 40 % of the reply.
     let same_step = batch.autoreset() == AutoresetMode::SameStep;
     let (final_obs, final_mask): (&[f32], &[u8]) =
         if same_step { (&out.final_obs, &out.final_mask) } else { (&[], &[]) };
-    encode(&BatchReply {
+    BatchReply {
         num_envs: batch.len() as u32,
         obs_len: batch.observation_len() as u32,
         obs: Cow::Borrowed(&out.obs),
@@ -376,7 +424,8 @@ fn batch_reply(batch: &TrackEnvBatch, out: &BatchOutput) -> Vec<u8> {
         final_obs: Cow::Borrowed(final_obs),
         final_mask: Cow::Borrowed(final_mask),
         reset_mask: Cow::Borrowed(&out.reset_mask),
-    })
+    }
+    .to_bytes()
 }
 
 #[cfg(test)]
@@ -555,6 +604,40 @@ mod tests {
             assert_eq!(err.code, ErrorCode::Malformed as u16, "{what}: {}", err.message);
             assert!(err.message.contains(what), "{what}: {}", err.message);
         }
+    }
+
+    #[test]
+    fn only_small_free_steps_and_hellos_are_answered_inline() {
+        let s = server(Limits::default());
+        let hello = encode(&Hello { version: PROTOCOL_VERSION });
+        assert!(matches!(s.handle_inline(Operation::Hello, &hello), Some(Ok(_))));
+        assert!(s.handle_inline(Operation::Make, &make_request(1, "")).is_none(), "a make builds a scenario");
+        let step = |h: HandleId, n: usize| {
+            encode(&StepRequest { version: PROTOCOL_VERSION, handle: h, actions: vec![0.0; 4 * n] })
+        };
+        // hover: one env costs a few physics steps, 64 envs far more than the inline cap.
+        let small = handle_of(&s.handle(Operation::Make, &make_request(1, "")).expect("made"));
+        let large = handle_of(&s.handle(Operation::Make, &make_request(64, "")).expect("made"));
+        assert!(s.registry.get(small).expect("entry").step_cost <= INLINE_MAX_STEP_COST);
+        assert!(s.registry.get(large).expect("entry").step_cost > INLINE_MAX_STEP_COST);
+        let inline = s.handle_inline(Operation::Step, &step(small, 1)).expect("answered inline").expect("stepped");
+        let blocking = s.handle(Operation::Step, &step(small, 1)).expect("stepped");
+        assert_eq!(inline.len(), blocking.len());
+        assert!(s.handle_inline(Operation::Step, &step(large, 64)).is_none(), "a large step goes to a thread");
+        // Errors of small requests are answered inline too.
+        let err = s.handle_inline(Operation::Step, &step(small ^ 1, 1)).expect("inline").expect_err("no such handle");
+        assert_eq!(err.code, ErrorCode::UnknownHandle as u16);
+        let err = s.handle_inline(Operation::Step, &step(small, 2)).expect("inline").expect_err("two envs' actions");
+        assert_eq!(err.code, ErrorCode::BadAction as u16);
+        // A busy handle is never waited on here.
+        let entry = s.registry.get(small).expect("entry");
+        let guard = lock(&entry.handle);
+        assert!(s.handle_inline(Operation::Step, &step(small, 1)).is_none(), "its lock is held: not here");
+        drop(guard);
+        // Nor is a request too long to decode cheaply.
+        let mut long = step(small, 1);
+        long.resize(INLINE_MAX_PAYLOAD + 1, 0);
+        assert!(s.handle_inline(Operation::Step, &long).is_none());
     }
 
     #[test]

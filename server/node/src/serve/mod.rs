@@ -24,6 +24,8 @@ use quadzen_protocol::{
 };
 use tokio::sync::Semaphore;
 use tracing::{debug, info, warn};
+use zenoh::Wait;
+use zenoh::query::Query;
 use zenoh::sample::SampleKind;
 
 use presence::Presence;
@@ -113,53 +115,20 @@ async fn serve(args: &ServeArgs) -> Result<()> {
     let in_flight = Arc::new(Semaphore::new(args.max_in_flight as usize));
 
     let mut tasks = Vec::new();
+    let mut queryables = Vec::new();
+    let runtime = tokio::runtime::Handle::current();
     for op in Operation::ALL {
         let key = operation_key(&args.id, op);
-        let queryable =
-            session.declare_queryable(&key).await.map_err(|e| anyhow!("declaring the queryable {key}: {e}"))?;
-        let server = server.clone();
-        let in_flight = in_flight.clone();
+        let (server, in_flight, runtime) = (server.clone(), in_flight.clone(), runtime.clone());
         let max_in_flight = args.max_in_flight;
-        tasks.push(tokio::spawn(async move {
-            while let Ok(query) = queryable.recv_async().await {
-                let Ok(permit) = in_flight.clone().try_acquire_owned() else {
-                    // Refused at once, costing no thread: the client retries or backs off.
-                    let err = ErrorReply::new(
-                        ErrorCode::Busy,
-                        format!("the server has {max_in_flight} requests in flight, its limit; retry shortly"),
-                    );
-                    let _ = query.reply_err(encode(&err)).await;
-                    continue;
-                };
-                let server = server.clone();
-                tokio::spawn(async move {
-                    let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
-                    // Stepping is CPU work: it runs on a blocking thread, so the queryables and
-                    // the other clients' requests move on meanwhile.
-                    let result = tokio::task::spawn_blocking(move || {
-                        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| server.handle(op, &payload)))
-                    })
-                    .await;
-                    let sent = match result {
-                        Ok(Ok(Ok(bytes))) => query.reply(query.key_expr().clone(), bytes).await,
-                        Ok(Ok(Err(err))) => {
-                            debug!(op = op.name(), code = err.code, "{}", err.message);
-                            query.reply_err(encode(&err)).await
-                        }
-                        Ok(Err(_)) | Err(_) => {
-                            let err =
-                                ErrorReply::new(ErrorCode::Internal, format!("internal error handling {}", op.name()));
-                            warn!("{}", err.message);
-                            query.reply_err(encode(&err)).await
-                        }
-                    };
-                    drop(permit);
-                    if let Err(e) = sent {
-                        debug!("reply to {} not sent: {e}", op.name());
-                    }
-                });
-            }
-        }));
+        // A callback, run by Zenoh where the query arrives: a small request is answered there
+        // and then, with no hop to another thread (see `dispatch`).
+        let queryable = session
+            .declare_queryable(&key)
+            .callback(move |query| dispatch(query, op, &server, &in_flight, max_in_flight, &runtime))
+            .await
+            .map_err(|e| anyhow!("declaring the queryable {key}: {e}"))?;
+        queryables.push(queryable);
     }
 
     // Discovery: a query on the token key gets the server's capacity (docs/fleet.md).
@@ -260,8 +229,74 @@ async fn serve(args: &ServeArgs) -> Result<()> {
     for t in tasks {
         t.abort();
     }
+    drop(queryables);
     session.close().await.map_err(|e| anyhow!("closing the Zenoh session: {e}"))?;
     Ok(())
+}
+
+/// Handles one query of `op`, on the Zenoh thread that received it. Every request takes a
+/// permit of `--max-in-flight` first (none left: a `busy` error at once). A small bounded one
+/// (`Server::handle_inline`: a hello, a step of a few envs whose handle is free) is answered
+/// right here, in microseconds; anything else goes to a blocking thread of `runtime`, so that
+/// this thread, which reads every client's queries, never waits on a large step.
+fn dispatch(
+    query: Query,
+    op: Operation,
+    server: &Arc<Server>,
+    in_flight: &Arc<Semaphore>,
+    max_in_flight: u32,
+    runtime: &tokio::runtime::Handle,
+) {
+    let Ok(permit) = in_flight.clone().try_acquire_owned() else {
+        // Refused at once, costing no thread: the client retries or backs off.
+        let err = ErrorReply::new(
+            ErrorCode::Busy,
+            format!("the server has {max_in_flight} requests in flight, its limit; retry shortly"),
+        );
+        let _ = query.reply_err(encode(&err)).wait();
+        return;
+    };
+    let inline = {
+        let payload = query.payload().map(|p| p.to_bytes()).unwrap_or_default();
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| server.handle_inline(op, &payload)))
+    };
+    match inline {
+        Ok(None) => {}
+        Ok(Some(result)) => return reply(&query, op, Some(result)),
+        Err(_) => return reply(&query, op, None),
+    }
+    let server = server.clone();
+    runtime.spawn(async move {
+        let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+        // Stepping is CPU work: it runs on a blocking thread, so the queryables and the other
+        // clients' requests move on meanwhile.
+        let result = tokio::task::spawn_blocking(move || {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| server.handle(op, &payload)))
+        })
+        .await;
+        reply(&query, op, result.ok().and_then(Result::ok));
+        drop(permit);
+    });
+}
+
+/// Sends a request's result: its reply, its error, or (`None`: the handler panicked or its
+/// thread was lost) an internal error.
+fn reply(query: &Query, op: Operation, result: Option<Result<Vec<u8>, ErrorReply>>) {
+    let sent = match result {
+        Some(Ok(bytes)) => query.reply(query.key_expr().clone(), bytes).wait(),
+        Some(Err(err)) => {
+            debug!(op = op.name(), code = err.code, "{}", err.message);
+            query.reply_err(encode(&err)).wait()
+        }
+        None => {
+            let err = ErrorReply::new(ErrorCode::Internal, format!("internal error handling {}", op.name()));
+            warn!("{}", err.message);
+            query.reply_err(encode(&err)).wait()
+        }
+    };
+    if let Err(e) = sent {
+        debug!("reply to {} not sent: {e}", op.name());
+    }
 }
 
 /// Returns once no client has been present for `grace`.

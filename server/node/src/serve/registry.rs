@@ -32,6 +32,8 @@ pub struct Handle {
 pub struct Entry {
     /// The client whose liveliness token keeps this handle.
     pub owner: String,
+    /// Physics steps one step of all its envs costs (envs x sub-steps per control step).
+    pub step_cost: u64,
     /// When a request last touched the handle, ms since the registry started.
     last_used_ms: AtomicU64,
     /// The envs.
@@ -87,10 +89,12 @@ impl Registry {
         u64::try_from(self.started.elapsed().as_millis()).unwrap_or(u64::MAX)
     }
 
-    /// Stores a handle of `owner` holding `capacity`, and returns its new random id.
-    pub fn insert(&self, owner: String, handle: Handle, capacity: Reservation) -> HandleId {
+    /// Stores a handle of `owner` holding `capacity`, whose step costs `step_cost` physics
+    /// steps, and returns its new random id.
+    pub fn insert(&self, owner: String, handle: Handle, capacity: Reservation, step_cost: u64) -> HandleId {
         let entry = Arc::new(Entry {
             owner,
+            step_cost,
             last_used_ms: AtomicU64::new(self.now_ms()),
             handle: Mutex::new(handle),
             _capacity: capacity,
