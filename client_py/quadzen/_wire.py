@@ -377,7 +377,66 @@ def decode_make_reply(buf: bytes) -> MakeReply:
     return out
 
 
+class _BatchLayout:
+    """Where every column of one batch reply layout sits, learnt from a reply decoded the long
+    way: a handle's replies all share one (its N, D and P do not change). A reply of that
+    length whose header and column lengths all match it decodes as that reply did, so the fast
+    path checks them in one ``struct`` call and cuts the columns as slices of a few
+    ``frombuffer`` views (one per dtype and byte alignment) instead of reading field by field."""
+
+    __slots__ = ("bases", "check", "columns", "expected", "num_envs", "obs_len")
+
+    def __init__(self, out: BatchReply) -> None:
+        self.num_envs, self.obs_len = out.num_envs, out.obs_len
+        parts, expected = ["<II"], [out.num_envs, out.obs_len]
+        pos = 8
+        found: list[tuple[np.dtype[Any], int, int]] = []
+        for name in _COLUMN_NAMES:
+            column: npt.NDArray[Any] = getattr(out, name)
+            parts.append("Q")  # the column's length, right where the previous column ends
+            found.append((column.dtype, pos + 8, column.size))
+            expected.append(column.size)
+            pos += 8 + column.size * column.dtype.itemsize
+            parts.append(f"{column.size * column.dtype.itemsize}x")
+        self.check = struct.Struct("".join(parts[:-1]))
+        self.expected = tuple(expected)
+        # One view per (dtype, alignment) from its first column to the end; columns are slices.
+        index: dict[tuple[str, int], int] = {}
+        self.bases: list[tuple[np.dtype[Any], int, int]] = []
+        self.columns: list[tuple[int, int, int]] = []
+        for dtype, data, count in found:
+            key = (dtype.str, data % dtype.itemsize)
+            if key not in index:
+                index[key] = len(self.bases)
+                self.bases.append((dtype, (pos - data) // dtype.itemsize, data))
+            b = index[key]
+            start = (data - self.bases[b][2]) // dtype.itemsize
+            self.columns.append((b, start, start + count))
+
+    def decode(self, buf: bytes) -> BatchReply | None:
+        """The reply, or None when ``buf`` is not of this layout."""
+        if self.check.unpack_from(buf) != self.expected:
+            return None
+        frombuffer = np.frombuffer
+        views = [frombuffer(buf, dtype, count, offset) for dtype, count, offset in self.bases]
+        cut: list[Any] = [views[b][i:j] for b, i, j in self.columns]
+        return BatchReply(self.num_envs, self.obs_len, *cut)
+
+
+#: The batch reply columns, in wire order.
+_COLUMN_NAMES: Final = tuple(f.name for f in dataclasses.fields(BatchReply))[2:]
+#: Layouts seen, by reply length and header; a client sees one per handle shape.
+_LAYOUTS: dict[tuple[int, bytes], _BatchLayout] = {}
+_MAX_LAYOUTS: Final = 64
+
+
 def decode_batch_reply(buf: bytes) -> BatchReply:
+    key = (len(buf), buf[:8])
+    layout = _LAYOUTS.get(key)
+    if layout is not None:
+        fast = layout.decode(buf)
+        if fast is not None:
+            return fast
     out: BatchReply = _batch(buf)
     n, d = out.num_envs, out.obs_len
     if (
@@ -387,6 +446,9 @@ def decode_batch_reply(buf: bytes) -> BatchReply:
         or out.final_obs.size not in (0, n * d)
     ):
         raise WireError(f"batch reply arrays do not match {n} envs x {d} observations")
+    if len(_LAYOUTS) >= _MAX_LAYOUTS:
+        _LAYOUTS.clear()
+    _LAYOUTS[key] = _BatchLayout(out)
     return out
 
 

@@ -109,6 +109,65 @@ def test_batch_reply_arrays_are_views_not_copies() -> None:
     assert r.obs.dtype == np.dtype("<f4")
 
 
+def batch(n: int, d: int, p: int, final: bool, rng: np.random.Generator) -> bytes:
+    f = lambda k: rng.standard_normal(k).astype(np.float32)  # noqa: E731
+    u = lambda k: rng.integers(0, 256, k).astype(np.uint8)  # noqa: E731
+    return _wire.encode(
+        "BatchReply",
+        num_envs=n,
+        obs_len=d,
+        obs=f(n * d),
+        reward=f(n),
+        terminated=u(n),
+        truncated=u(n),
+        t=f(n),
+        e_p=f(n),
+        ref_speed=f(n),
+        crash=u(n),
+        privileged=f(n * p),
+        command=f(4 * n),
+        final_obs=f(n * d if final else 0),
+        final_mask=u(n if final else 0),
+        reset_mask=u(n),
+    )
+
+
+def columns(r: _wire.BatchReply) -> list[Any]:
+    return [getattr(r, name) for name in _wire._COLUMN_NAMES]
+
+
+@pytest.mark.parametrize(("n", "d", "p", "final"), [(1, 31, 11, False), (3, 5, 2, True), (64, 31, 11, False)])
+def test_the_cached_layout_decodes_as_the_field_by_field_decoder(n: int, d: int, p: int, final: bool) -> None:
+    rng = np.random.default_rng(n)
+    first, second = batch(n, d, p, final, rng), batch(n, d, p, final, rng)
+    _wire.decode_batch_reply(first)  # learns the layout
+    fast, slow = _wire.decode_batch_reply(second), _wire._batch(second)
+    assert (fast.num_envs, fast.obs_len) == (slow.num_envs, slow.obs_len)
+    for a, b in zip(columns(fast), columns(slow), strict=True):
+        assert a.dtype == b.dtype and not a.flags.writeable
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_reply_of_the_same_length_but_other_columns_is_not_cut_by_the_cached_layout() -> None:
+    rng = np.random.default_rng(0)
+    first = batch(1, 8, 11, False, rng)
+    _wire.decode_batch_reply(first)  # learns the layout
+    # One float moved from `privileged` to `t`: same length and header, other column lengths.
+    fields = {
+        name: getattr(_wire._batch(first), name) for name in ("num_envs", "obs_len", *_wire._COLUMN_NAMES)
+    }
+    other = _wire.encode(
+        "BatchReply", **{**fields, "t": np.zeros(2, np.float32), "privileged": fields["privileged"][1:]}
+    )
+    assert len(other) == len(first) and other[:8] == first[:8]
+    got = _wire.decode_batch_reply(other)
+    assert got.t.size == 2 and got.privileged.size == 10
+    for a, b in zip(columns(got), columns(_wire._batch(other)), strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(_wire.WireError):
+        _wire.decode_batch_reply(other[:-1])
+
+
 @given(
     handle=st.integers(0, 2**128 - 1),
     actions=st.lists(st.floats(width=32, allow_nan=False), max_size=64),
