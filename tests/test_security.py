@@ -497,6 +497,11 @@ def test_acl_without_it_a_rogue_client_receives_every_step_and_answers_it(
             for i in range(10):
                 obs, *_ = env.step(np.full(4, 0.01 * i, np.float32))
                 assert obs[0] != 42, "a forged reply was accepted"
+        # The client returns at the server's reply, not when every replier is done: the last
+        # query may still be on its way to the rogue.
+        deadline = time.monotonic() + 5
+        while len(rogue.received) < 10 and time.monotonic() < deadline:
+            time.sleep(0.01)
         assert len(rogue.received) == 10, "the rogue should have seen each of alice's steps"
         assert rogue.received[-1][-16:] == np.full(4, 0.01 * 9, "<f4").tobytes(), "with her actions in it"
         answers = repliers(srv, "step", b"")

@@ -4,6 +4,7 @@ pinned at ``hello``. A connection to a router holds one link per server it uses.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import time
 import warnings
@@ -26,6 +27,10 @@ if TYPE_CHECKING:
 
 _ZENOH_TIMEOUT = b"Timeout"
 OPERATIONS = ("hello", "make", "reset", "step", "close", "render")
+#: Every this many queries, the replies that came after the pinned server's are looked through.
+_TAIL_EVERY = 4
+#: Answered queries whose other replies are kept for a look, at most.
+_MAX_TAILS = 16
 
 
 class _Collector(Protocol):
@@ -83,6 +88,9 @@ class ServerLink:
         self.server_id = server_id
         self._pinned: str | None = None
         self._warned_foreign = False
+        #: Queries answered whose other replies may still come (``_collect``).
+        self._tails: collections.deque[tuple[str, Any]] = collections.deque(maxlen=_MAX_TAILS)
+        self._queries = 0
         self._token = session.liveliness().declare_token(_wire.client_token_key(server_id, conn.client_id))
         self._queriers = {
             op: session.declare_querier(
@@ -147,10 +155,14 @@ class ServerLink:
         return PendingReply(self, op, self._queriers[op].get(payload=payload), time.monotonic())
 
     def _collect(self, op: str, replies: Any, sent: float) -> bytes:
-        """The reply bytes of the pinned server among ``replies``, or its typed error."""
+        """The reply bytes of the pinned server among ``replies``, or its typed error.
+
+        Returns at the pinned server's reply, without waiting for the query to end (Zenoh's
+        final message comes after it, one more wake-up of this thread, and after every other
+        replier's): the rest of ``replies`` is looked through later, without blocking
+        (``_look_through_tails``), so a foreign reply that came later is still reported."""
+        self._look_through_tails()
         foreign: set[str] = set()
-        result: bytes | None = None
-        error: Exception | None = None
         for reply in replies:
             err = reply.err
             if err is not None and bytes(err.payload.to_bytes()) == _ZENOH_TIMEOUT:
@@ -166,29 +178,18 @@ class ServerLink:
             if zid != self._pinned:
                 foreign.add(zid)
                 continue
-            if result is not None or error is not None:
-                continue
+            self._tails.append((op, replies))
+            if foreign:
+                self._warn_foreign(op, foreign)
             ok = reply.ok
             if ok is not None:
-                result = bytes(ok.payload.to_bytes())
-                continue
+                return bytes(ok.payload.to_bytes())
             raw = err.payload.to_bytes() if err is not None else b""
             try:
                 decoded = _wire.decode_error_reply(raw)
-                error = from_code(decoded.code, decoded.message)
             except _wire.WireError:
-                error = QuadzenError(f"{op}: undecodable error reply from the server: {raw[:200]!r}")
-        if foreign and (result is not None or error is not None) and not self._warned_foreign:
-            self._warned_foreign = True
-            warnings.warn(
-                f"{op}: dropped replies from Zenoh participant(s) {sorted(foreign)} answering for the "
-                f"quadzen server `{self.server_id}` (pinned {self._pinned}); see docs/security.md",
-                stacklevel=3,
-            )
-        if result is not None:
-            return result
-        if error is not None:
-            raise error
+                raise QuadzenError(f"{op}: undecodable error reply from the server: {raw[:200]!r}") from None
+            raise from_code(decoded.code, decoded.message)
         if foreign:
             raise ForeignReply(
                 f"{op}: only Zenoh participant(s) {sorted(foreign)} replied, not the server "
@@ -209,6 +210,43 @@ class ServerLink:
         raise ServerUnavailable(
             f"{op}: no reply from the quadzen server `{self.server_id}` at {endpoint} within "
             f"{timeout:g} s (is it running, and reachable?)"
+        )
+
+    def _look_through_tails(self) -> None:
+        """Reports foreign replies that came after the pinned server's reply to earlier queries.
+        Never blocks: a query whose replies are not all in yet (another replier is slower than
+        the server) stays for a later look, up to ``_MAX_TAILS`` of them. Done on every
+        ``_TAIL_EVERY``-th query only: a look costs microseconds, and a participant that answers
+        for the server answers every query."""
+        self._queries += 1
+        if self._queries % _TAIL_EVERY:
+            return
+        foreign: set[str] = set()
+        op = ""
+        for _ in range(len(self._tails)):
+            op, replies = self._tails.popleft()
+            try:
+                while (reply := replies.try_recv()) is not None:
+                    rid = reply.replier_id
+                    zid = None if rid is None else str(rid.zid)
+                    if zid is not None and zid != self._pinned:
+                        err = reply.err
+                        if err is None or bytes(err.payload.to_bytes()) != _ZENOH_TIMEOUT:
+                            foreign.add(zid)
+            except Exception:
+                continue  # Zenoh raises once the query has ended: every reply was seen
+            self._tails.append((op, replies))  # still open: look again later
+        if foreign:
+            self._warn_foreign(op, foreign)
+
+    def _warn_foreign(self, op: str, foreign: set[str]) -> None:
+        if self._warned_foreign:
+            return
+        self._warned_foreign = True
+        warnings.warn(
+            f"{op}: dropped replies from Zenoh participant(s) {sorted(foreign)} answering for the "
+            f"quadzen server `{self.server_id}` (pinned {self._pinned}); see docs/security.md",
+            stacklevel=4,
         )
 
 

@@ -22,6 +22,9 @@ from quadzen.env import RENDER_MODES, ServerBacked, box_from_spec, render_mode_c
 from quadzen.errors import InvalidArgument, QuadzenError
 from quadzen.fleet import servers as list_servers
 
+#: ``view`` with a dtype instance skips converting ``np.bool_`` to one on every step.
+_BOOL = np.dtype(np.bool_)
+
 StepReturn = tuple[
     npt.NDArray[np.float32],
     npt.NDArray[np.float32],
@@ -228,7 +231,7 @@ class TrackVectorEnv(
         return tuple(self._handle.render(i, width, height, camera) for i in self.render_envs)
 
     def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
-        n = self.num_envs
+        n, every = self.num_envs, self._all
         info: dict[str, Any] = {
             "t": r.t,
             "e_p": r.e_p,
@@ -236,12 +239,16 @@ class TrackVectorEnv(
             "crash": r.crash,
             "privileged": r.privileged.reshape(n, -1),
             "command": r.command.reshape(n, 4),
+            "_t": every,
+            "_e_p": every,
+            "_ref_speed": every,
+            "_crash": every,
+            "_privileged": every,
+            "_command": every,
         }
-        for k in list(info):
-            info[f"_{k}"] = self._all
         if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
             info["final_obs"] = r.final_obs.reshape(n, -1)
-            info["_final_obs"] = r.final_mask.view(np.bool_)
+            info["_final_obs"] = r.final_mask.view(_BOOL)
         return info
 
     def reset(
@@ -284,8 +291,8 @@ class TrackVectorEnv(
         return (
             r.obs.reshape(self.num_envs, -1),
             r.reward,
-            r.terminated.view(np.bool_),
-            r.truncated.view(np.bool_),
+            r.terminated.view(_BOOL),
+            r.truncated.view(_BOOL),
             self._info(r),
         )
 
