@@ -164,7 +164,9 @@ def worker(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_worker(server: str, pythonpath: str, echo: str, ns: str, seconds: float, max_calls: int) -> list[dict[str, Any]]:
+def run_worker(
+    server: str, pythonpath: str, echo: str, ns: str, seconds: float, max_calls: int
+) -> list[dict[str, Any]]:
     env = {**os.environ, "PYTHONPATH": pythonpath, "QUADZEN_SERVER": server}
     cmd = [sys.executable, __file__, "--worker", "--server", server, "--echo", echo, "--ns", ns]
     cmd += ["--seconds", str(seconds), "--max-calls", str(max_calls)]
@@ -207,7 +209,9 @@ def main() -> int:
     load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     print(f"# load average after the run: {load}")
     print()
-    print("| build | N | request, reply bytes | echo µs | step µs | step / echo: median | range over rounds |")
+    print(
+        "| build | N | request, reply bytes | echo µs | step µs | step / echo: median | range over rounds |"
+    )
     print("|---|---:|---:|---:|---:|---:|---:|")
     for label, _, _ in builds:
         for i, n in enumerate(int(x) for x in args.ns.split(",")):
