@@ -226,9 +226,12 @@ impl Plant {
         let kp = Vec3::from(self.params.rate_loop.kp);
         // The actuation at the step's start, middle and end (the RK4 stages' times).
         let forces: [RotorForces; 3];
-        let ideal_cmd = RateCommand { c_cmd: self.produced(cmd.c_cmd), ..cmd };
+        let ideal_cmd: RateCommand;
         let drives = match self.params.actuation {
-            Actuation::Ideal => [Drive::Ideal { cmd: &ideal_cmd, kp: &kp, drag: &self.drag }; 3],
+            Actuation::Ideal => {
+                ideal_cmd = RateCommand { c_cmd: self.produced(cmd.c_cmd), ..cmd };
+                [Drive::Ideal { cmd: &ideal_cmd, kp: &kp, drag: &self.drag }; 3]
+            }
             Actuation::Rotors => {
                 let tau = self.rate_loop.torque(&cmd, &self.state.w, &self.inertia, dt);
                 self.rotor_cmd = self.mixer.mix(self.model_mass * cmd.c_cmd, &tau);
