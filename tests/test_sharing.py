@@ -455,6 +455,67 @@ def test_one_clients_slow_step_does_not_stall_another() -> None:
         s.kill()
 
 
+# A client that floods queries whose replies it never reads: BLOCK congestion control (replies
+# take the query's, and Zenoh offers the server no override), then stopped, so that its
+# socket stops draining while replies to it are still being sent.
+NON_READER = textwrap.dedent(
+    """
+    import json, sys, zenoh
+    from quadzen import _wire
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", '"client"')
+    cfg.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    session = zenoh.open(cfg)
+    block = zenoh.CongestionControl.BLOCK
+    querier = session.declare_querier(
+        _wire.operation_key(sys.argv[2], "hello"), congestion_control=block, timeout=600
+    )
+    hello = _wire.encode_hello()
+    print("ready", flush=True)
+    while True:
+        querier.get(payload=hello, handler=lambda reply: None)
+    """
+)
+
+
+def test_clients_that_never_read_their_replies_do_not_stall_another() -> None:
+    """Small requests are answered on the Zenoh thread that received them: a reply that blocked
+    there, on a client whose socket does not drain, would hold up every client that thread
+    reads for. Two such clients flood hello for 2 s and are then stopped mid-flood; another
+    client's steps and a new connection's hello still go through at once (a blocked reply waits
+    seconds: Zenoh's BLOCK gives up on a link after 5 s by default)."""
+    s = start_server()
+    conn = s.connect()
+    env = TrackEnv("hover", connection=conn)
+    env.reset(seed=0)
+    flooders: list[subprocess.Popen[bytes]] = []
+    try:
+        for _ in range(2):
+            p = subprocess.Popen(
+                [sys.executable, "-c", NON_READER, s.endpoint, s.server_id], stdout=subprocess.PIPE
+            )
+            flooders.append(p)
+            assert p.stdout is not None and p.stdout.readline().strip() == b"ready"
+        time.sleep(2.0)
+        for p in flooders:
+            os.kill(p.pid, signal.SIGSTOP)
+        time.sleep(0.5)
+        worst = float(step_latencies(env, 200).max())
+        t = time.perf_counter()
+        s.connect(timeout=10).close()
+        hello = time.perf_counter() - t
+        assert worst < 1.0, f"a step took {worst:.3f} s while two clients did not read their replies"
+        assert hello < 2.0, f"a new connection took {hello:.3f} s"
+    finally:
+        for p in flooders:
+            p.kill()
+            p.wait(timeout=10)
+        env.close()
+        conn.close()
+        s.kill()
+
+
 # -- 9. the embedded server's output -----------------------------------------------------------
 
 EMBEDDED_LOGGING = textwrap.dedent(
