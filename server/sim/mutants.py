@@ -197,7 +197,7 @@ MUTANTS = [
            "self.phi = (-2.0 * dt / self.tau).exp();", "(f) gust time constant halved"),
     # Effects (g), (h) of the paper preset.
     Mutant("estimate-delay-removed", "src/plant/sampled_estimate.rs", "if taken + self.delay > t + EPS {",
-           "if taken > t + EPS {", "(g) estimate delay: removed"),
+           "if *taken > t + EPS {", "(g) estimate delay: removed"),
     Mutant("estimate-sampling-continuous", "src/plant/sampled_estimate.rs",
            "self.next_sample = if self.period > 0.0 { self.next_sample + self.period } else { t };",
            "self.next_sample = t;", "(g) estimate sampled every physics step instead of at its rate"),
