@@ -27,16 +27,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+from throughput import free_port, process
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_SERVER = os.environ.get("QUADZEN_SERVER", "/root/.cache/quadzen/target/release/quadzen")
@@ -47,29 +46,6 @@ TIMEOUT_S = 10.0
 START_TIMEOUT_S = 15.0
 #: Calls per slice: echo and step alternate slice by slice, so that both see the same load.
 SLICE = 50
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@contextmanager
-def process(args: Sequence[str], name: str) -> Iterator[subprocess.Popen[bytes]]:
-    """Runs ``args`` for the duration of the block; always stops it (SIGTERM, then SIGKILL)."""
-    with tempfile.TemporaryFile(prefix=f"quadzen-bench-{name}-") as log:
-        proc = subprocess.Popen(list(args), stdin=subprocess.DEVNULL, stdout=log, stderr=log)
-        try:
-            yield proc
-        finally:
-            if proc.poll() is None:
-                proc.terminate()
-                try:
-                    proc.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    proc.kill()
-                    proc.wait(timeout=5)
 
 
 def interleaved(fns: Sequence[Callable[[], object]], seconds: float, max_calls: int) -> list[list[float]]:
