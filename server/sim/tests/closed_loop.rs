@@ -1,23 +1,11 @@
 //! Closed-loop checks on the realistic plant (issue: simulation core §7) and the scenario
 //! files themselves.
 
-use std::path::PathBuf;
+mod common;
 
+use common::{load, ramp_windows, scenarios_dir};
 use quadzen_sim::scenario::ControllerVariant;
 use quadzen_sim::{control::DragCoefficients, fly, scenario::Scenario};
-
-fn scenarios_dir() -> PathBuf {
-    // At run time: cargo sets it for the test, while the value compiled in may name another
-    // checkout whose build this binary is (CI's clone shares the target dir).
-    PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()))
-        .join("../../scenarios")
-}
-
-fn load(name: &str) -> Scenario {
-    let path = scenarios_dir().join(format!("{name}.toml"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    Scenario::from_toml(&text, &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"))
-}
 
 fn e_a(mut s: Scenario, variant: ControllerVariant, drag: Option<DragCoefficients>) -> f64 {
     s.set_controller(variant, drag);
@@ -82,31 +70,6 @@ fn drag_compensation_cuts_circle_error_about_ninetyfold() {
 fn drag_compensation_cuts_lemniscate_error_about_fivefold() {
     let (no_drag, aware) = unaware_and_aware("lemniscate");
     assert_ratio_near("lemniscate", aware / no_drag, 0.183);
-}
-
-/// Width of the ramp windows, m/s of the ramp's maximum speed.
-const RAMP_WINDOW_MPS: f64 = 0.5;
-/// The ramps of P Fig. 6–7: maximum speed 0 to 5 m/s in 30 s.
-const RAMP_MAX_SPEED: f64 = 5.0;
-const RAMP_DURATION: f64 = 30.0;
-
-/// RMS |E_p| of a ramp flight in windows of 0.5 m/s of the ramp's maximum speed (3 s each; on
-/// the circle this is the speed itself), m: window 0 is below 0.5 m/s.
-fn ramp_windows(name: &str, variant: ControllerVariant, drag: Option<DragCoefficients>) -> Vec<f64> {
-    let mut s = load(name);
-    s.set_controller(variant, drag);
-    let windows = (RAMP_MAX_SPEED / RAMP_WINDOW_MPS).round() as usize;
-    let (mut sum_sq, mut n) = (vec![0.0; windows], vec![0usize; windows]);
-    let report = fly(&s, |rec, measured| {
-        let i = ((rec.t / RAMP_DURATION * RAMP_MAX_SPEED / RAMP_WINDOW_MPS) as usize).min(windows - 1);
-        if measured {
-            sum_sq[i] += rec.e_p * rec.e_p;
-            n[i] += 1;
-        }
-    });
-    assert_eq!(report.crash, None, "{name} with {variant:?} crashed");
-    assert!(n.iter().all(|&k| k > 100), "{name}: too few samples per window: {n:?}");
-    sum_sq.iter().zip(&n).map(|(s, &k)| (s / k as f64).sqrt()).collect()
 }
 
 /// The drag-unaware and drag-aware (circle-identified) windows of ramp `name`, printed in cm.

@@ -1,6 +1,8 @@
 //! `[initial]`: a flight starts at the reference plus an offset, fixed or drawn at every reset,
 //! and the controller recovers from it.
 
+mod common;
+
 use std::sync::Arc;
 
 use quadzen_sim::env::TrackEnv;
@@ -141,11 +143,7 @@ fn impossible_starts_are_refused_naming_the_key() {
 /// |E_p| is tens of centimetres).
 #[test]
 fn the_recover_scenario_is_recoverable_by_the_baseline_from_every_start() {
-    let dir = std::path::PathBuf::from(
-        std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()),
-    );
-    let path = dir.join("../../scenarios/recover.toml");
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = common::text("recover");
     let s = Arc::new(Scenario::from_toml(&text, "recover.toml").unwrap_or_else(|e| panic!("{e}")));
     let mut env = TrackEnv::new(s, 0);
     let mut obs = vec![0.0; env.observation_len()];

@@ -5,19 +5,12 @@
 //! lemniscate rows and the ramps are checks it was not tuned on. `--nocapture` prints the
 //! measured values.
 
-use std::path::PathBuf;
+mod common;
 
+use common::{load, ramp_windows};
 use quadzen_sim::control::{DragCoefficients, Estimate, Predictor, RATE_TIME_CONSTANT, RateCommand};
 use quadzen_sim::frames::{GRAVITY, Quat, Vec3};
 use quadzen_sim::scenario::{ControllerVariant, Scenario};
-
-fn load(name: &str) -> Scenario {
-    let dir =
-        PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()));
-    let path = dir.join("../../scenarios").join(format!("{name}.toml"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    Scenario::from_toml(&text, &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"))
-}
 
 /// The three conditions of P Table I: no drag compensation, circle- and lemniscate-identified
 /// coefficients (P §VII-C).
@@ -76,24 +69,6 @@ fn paper_preset_table_i_cells_are_within_30_percent_and_keep_the_papers_ordering
     }
 }
 
-/// RMS |E_p| of a ramp flight per 3 s window, 0.5 m/s of the ramp's maximum speed each
-/// (P Figs. 6–7: 0 to 5 m/s in 30 s), m: window 0 is below 0.5 m/s.
-fn ramp_windows(name: &str, variant: ControllerVariant, drag: DragCoefficients) -> Vec<f64> {
-    let mut s = load(name);
-    s.set_controller(variant, Some(drag));
-    let (mut sum_sq, mut n) = (vec![0.0; 10], vec![0usize; 10]);
-    let report = quadzen_sim::fly(&s, |rec, measured| {
-        let i = ((rec.t / 3.0) as usize).min(9);
-        if measured {
-            sum_sq[i] += rec.e_p * rec.e_p;
-            n[i] += 1;
-        }
-    });
-    assert_eq!(report.crash, None, "{name} with {variant:?} crashed");
-    assert!(n.iter().all(|&k| k > 100), "{name}: too few samples per window: {n:?}");
-    sum_sq.iter().zip(&n).map(|(s, &k)| (s / k as f64).sqrt()).collect()
-}
-
 /// P Figs. 6–7: compensation "does not improve trajectory tracking for small speeds below
 /// 0.5 m/s but noticeably does so for higher speeds". On the paper preset, below 0.5 m/s the
 /// circle-identified coefficients change the error by under 20 % (measured 4 % on the circle,
@@ -103,8 +78,8 @@ fn ramp_windows(name: &str, variant: ControllerVariant, drag: DragCoefficients) 
 #[test]
 fn paper_preset_ramps_gain_nothing_below_half_a_metre_per_second_and_much_at_the_top() {
     for name in ["paper_circle_ramp", "paper_lemniscate_ramp"] {
-        let no_drag = ramp_windows(name, ControllerVariant::NoDrag, DragCoefficients::NONE);
-        let aware = ramp_windows(name, ControllerVariant::DragAware, DragCoefficients::CIRCLE_ID);
+        let no_drag = ramp_windows(name, ControllerVariant::NoDrag, None);
+        let aware = ramp_windows(name, ControllerVariant::DragAware, Some(DragCoefficients::CIRCLE_ID));
         let cm = |x: &[f64]| x.iter().map(|e| format!("{:.2}", 100.0 * e)).collect::<Vec<_>>().join(" ");
         eprintln!("{name} per 0.5 m/s, cm:\n  drag-unaware {}\n  drag-aware   {}", cm(&no_drag), cm(&aware));
         let low = aware[0] / no_drag[0];
@@ -117,9 +92,7 @@ fn paper_preset_ramps_gain_nothing_below_half_a_metre_per_second_and_much_at_the
 /// The paper circle with a command latency of 54.5 ms (62 ms in all with the estimate's delay
 /// and age), and the controller compensating `compensation` s.
 fn slow_pipeline_circle(compensation: f64) -> Scenario {
-    let dir =
-        PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()));
-    let text = std::fs::read_to_string(dir.join("../../scenarios/paper_circle.toml")).expect("paper_circle.toml");
+    let text = common::text("paper_circle");
     let text = text.replacen("preset = \"paper\"", "preset = \"paper\"\nlatency = 0.0545", 1);
     let text = text.replacen("latency_compensation = 0.032", &format!("latency_compensation = {compensation}"), 1);
     assert!(text.contains(&format!("latency_compensation = {compensation}")));
