@@ -507,7 +507,7 @@ def test_acl_without_it_a_rogue_client_receives_every_step_and_answers_it(
         answers = repliers(srv, "step", b"")
         forged = [p for ps in answers.values() for p in ps if p]
         assert len(answers) == 2 and len(forged) == 1, answers
-        assert _wire.decode_batch_reply(forged[0]).obs[0] == 42, "the forgery decodes as a real reply"
+        assert _wire.decode_batch_reply(forged[0]).obs[0, 0] == 42, "the forgery decodes as a real reply"
     finally:
         env.close()
         rogue.close()

@@ -142,7 +142,7 @@ def test_a_restarted_server_never_serves_an_old_clients_handle(own_server: Serve
 
 def test_the_forged_reply_decodes_so_only_pinning_stops_it() -> None:
     r = _wire.decode_batch_reply(forged_batch_reply(35))
-    assert r.obs[0] == 42 and r.reward[0] == 1000
+    assert r.obs[0, 0] == 42 and r.reward[0] == 1000
 
 
 def test_forged_replies_from_another_participant_are_never_accepted(server: Server) -> None:

@@ -669,8 +669,8 @@ def offline_gather(sh: ShardedHandle, replies: list[bytes], reps: int) -> tuple[
     decode, total = [], []
     for _ in range(reps):
         t0 = time.perf_counter()
-        for raw in replies:
-            _wire.decode_batch_reply(raw)
+        for h, raw in zip(sh.shards, replies, strict=True):
+            h.decoder.decode(raw)
         t1 = time.perf_counter()
         sh._gather(
             [

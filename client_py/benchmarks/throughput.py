@@ -317,6 +317,7 @@ def main() -> int:
             handle = env1._handle
             step_req = _wire.encode_step(handle.spec.handle, a1)
             reply = conn.request("step", step_req)
+            decoder = _wire.BatchDecoder()
             hello_req = _wire.encode_hello()
             for n in ns:
                 envs[n] = TrackVectorEnv(n, SCENARIO, connection=conn, server_id=SERVER_ID, seed=0)
@@ -356,7 +357,7 @@ def main() -> int:
                 ),
                 (
                     Series("client only: decode a step reply + encode a request", [], [], [], []),
-                    lambda: (_wire.decode_batch_reply(reply), _wire.encode_step(1, a1)),
+                    lambda: (decoder.decode(reply), _wire.encode_step(1, a1)),
                     serve.pid,
                 ),
             ]

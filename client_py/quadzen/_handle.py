@@ -35,6 +35,8 @@ AUTORESET_CODES = {m.name.lower(): m for m in Autoreset}
 CAMERA_CODES = {m.name.lower(): m for m in Camera}
 #: Frame sides the server draws, pixels.
 FRAME_SIDES = (16, 1024)
+#: The wire's action dtype: an array already of it is sent as its bytes.
+_F32LE = np.dtype("<f4")
 
 
 def scenario_source(scenario: str | Path) -> tuple[str, bool]:
@@ -101,7 +103,7 @@ class PendingBatch:
 
     def wait(self) -> _wire.BatchReply:
         try:
-            return _wire.decode_batch_reply(self._pending.wait())
+            return self._handle.decoder.decode(self._pending.wait())
         except (ServerUnavailable, ForeignReply) as e:
             raise self._handle.lost(self._op, e) from e
 
@@ -189,6 +191,8 @@ class EnvHandle:
         self._viewer = viewer
         self.obs_len = self.spec.observation.shape[0]
         self._actions = np.zeros((num_envs, 4), dtype=np.float32)
+        self._step_head = _wire.step_head(self.spec.handle, num_envs)
+        self.decoder = _wire.BatchDecoder()
 
     @property
     def server_id(self) -> str:
@@ -212,7 +216,14 @@ class EnvHandle:
         return PendingBatch(self, "reset", self._send("reset", payload))
 
     def step(self, actions: npt.ArrayLike) -> _wire.BatchReply:
-        return self.send_step(actions).wait()
+        # send_step(actions).wait() without its two objects: this is the hot path at small N.
+        payload = self._step_payload(actions)
+        if self._lost:
+            raise self.lost("step", None)
+        try:
+            return self.decoder.decode(self.link.request("step", payload))
+        except (ServerUnavailable, ForeignReply) as e:
+            raise self.lost("step", e) from e
 
     def _send(self, op: str, payload: bytes) -> PendingReply:
         if self._lost:
@@ -253,11 +264,16 @@ class EnvHandle:
     def send_step(self, actions: npt.ArrayLike) -> PendingBatch:
         """Checks and sends a step without waiting for its reply (``.wait()`` returns what
         ``step`` would)."""
+        return PendingBatch(self, "step", self._send("step", self._step_payload(actions)))
+
+    def _step_payload(self, actions: npt.ArrayLike) -> bytes:
+        """The step request of ``actions``, or the error that names what is wrong with them."""
         a = np.asarray(actions)
         fits = a.size == self.num_envs * 4 and (a.ndim == 1 or (a.ndim == 2 and a.shape[1] == 4))
-        if fits and a.dtype == np.float32 and a.flags.c_contiguous:
-            # The common case, checked cheaply; the server rejects NaN/inf itself.
-            return PendingBatch(self, "step", self._send("step", _wire.encode_step(self.spec.handle, a)))
+        if fits and a.dtype is _F32LE:
+            # The common case, checked cheaply (tobytes lays out any strides in C order); the
+            # server rejects NaN/inf itself.
+            return self._step_head + a.tobytes()
         if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)):
             raise InvalidArgument(
                 f"action shape {a.shape} does not fit {self.num_envs} envs x 4 "
@@ -274,9 +290,7 @@ class EnvHandle:
             _checks.float32_actions(a, self._actions)
         else:
             np.copyto(target, a, casting="unsafe")
-        return PendingBatch(
-            self, "step", self._send("step", _wire.encode_step(self.spec.handle, self._actions))
-        )
+        return _wire.encode_step(self.spec.handle, self._actions)
 
     def render(self, env: int, width: int, height: int, camera: str) -> npt.NDArray[np.uint8]:
         """A height x width x 3 RGB frame of env ``env`` now, drawn by the server; a writable

@@ -87,6 +87,8 @@ class ServerLink:
         self.conn = conn
         self.server_id = server_id
         self._pinned: str | None = None
+        #: The pinned id as Zenoh's own object, which compares without formatting a string.
+        self._pinned_id: Any = None
         self._warned_foreign = False
         #: Queries answered whose other replies may still come (``_collect``).
         self._tails: collections.deque[tuple[str, Any]] = collections.deque(maxlen=_MAX_TAILS)
@@ -146,7 +148,9 @@ class ServerLink:
 
     def request(self, op: str, payload: bytes) -> bytes:
         """One query; returns the reply bytes of the pinned server, or raises its typed error."""
-        return self.send(op, payload).wait()
+        # send(op, payload).wait() without the PendingReply: the hot path at small N.
+        self.conn._check_request(op, payload)
+        return self._collect(op, self._queriers[op].get(payload=payload), time.monotonic())
 
     def send(self, op: str, payload: bytes) -> PendingReply:
         """Sends one query without waiting for its reply: ``.wait()`` on the result returns what
@@ -161,30 +165,40 @@ class ServerLink:
         final message comes after it, one more wake-up of this thread, and after every other
         replier's): the rest of ``replies`` is looked through later, without blocking
         (``_look_through_tails``), so a foreign reply that came later is still reported."""
-        self._look_through_tails()
-        foreign: set[str] = set()
+        self._queries += 1
+        if not self._queries % _TAIL_EVERY:
+            self._look_through_tails()
+        foreign: set[str] | None = None
         for reply in replies:
-            err = reply.err
-            if err is not None and bytes(err.payload.to_bytes()) == _ZENOH_TIMEOUT:
-                # Zenoh's own reply when the query timed out (its replier id is not the
-                # server's answer); no ErrorReply encodes to these 7 bytes.
-                continue
             rid = reply.replier_id
-            zid = None if rid is None else str(rid.zid)
-            if zid is None:
+            if rid is None:
                 continue
-            if self._pinned is None and op == "hello":
-                self._pinned = zid
-            if zid != self._pinned:
-                foreign.add(zid)
-                continue
-            self._tails.append((op, replies))
+            zid = rid.zid
+            if zid != self._pinned_id:
+                if self._pinned_id is None and op == "hello":
+                    self._pinned_id, self._pinned = zid, str(zid)
+                else:
+                    err = reply.err
+                    # Zenoh's own reply when the query timed out is not an answer; no
+                    # ErrorReply encodes to these 7 bytes.
+                    if err is None or bytes(err.payload.to_bytes()) != _ZENOH_TIMEOUT:
+                        foreign = (foreign or set()) | {str(zid)}
+                    continue
+            ok = reply.ok
+            if ok is None:
+                err = reply.err
+                raw = err.payload.to_bytes() if err is not None else b""
+                if raw == _ZENOH_TIMEOUT:
+                    continue
+            if not self._queries % _TAIL_EVERY:
+                # A participant answering for the server answers every query: the tails of
+                # the queries that are looked through catch it.
+                self._tails.append((op, replies))
             if foreign:
                 self._warn_foreign(op, foreign)
-            ok = reply.ok
             if ok is not None:
-                return bytes(ok.payload.to_bytes())
-            raw = err.payload.to_bytes() if err is not None else b""
+                payload: bytes = ok.payload.to_bytes()
+                return payload
             try:
                 decoded = _wire.decode_error_reply(raw)
             except _wire.WireError:
@@ -216,11 +230,8 @@ class ServerLink:
         """Reports foreign replies that came after the pinned server's reply to earlier queries.
         Never blocks: a query whose replies are not all in yet (another replier is slower than
         the server) stays for a later look, up to ``_MAX_TAILS`` of them. Done on every
-        ``_TAIL_EVERY``-th query only: a look costs microseconds, and a participant that answers
-        for the server answers every query."""
-        self._queries += 1
-        if self._queries % _TAIL_EVERY:
-            return
+        ``_TAIL_EVERY``-th query only (``_collect`` counts them): a look costs microseconds, and a
+        participant that answers for the server answers every query."""
         foreign: set[str] = set()
         op = ""
         for _ in range(len(self._tails)):
@@ -228,11 +239,10 @@ class ServerLink:
             try:
                 while (reply := replies.try_recv()) is not None:
                     rid = reply.replier_id
-                    zid = None if rid is None else str(rid.zid)
-                    if zid is not None and zid != self._pinned:
+                    if rid is not None and rid.zid != self._pinned_id:
                         err = reply.err
                         if err is None or bytes(err.payload.to_bytes()) != _ZENOH_TIMEOUT:
-                            foreign.add(zid)
+                            foreign.add(str(rid.zid))
             except Exception:
                 continue  # Zenoh raises once the query has ended: every reply was seen
             self._tails.append((op, replies))  # still open: look again later

@@ -45,6 +45,21 @@ __all__ = [
 DEFAULT_ENDPOINT = os.environ.get("QUADZEN_ENDPOINT", "tcp/127.0.0.1:7447")
 DEFAULT_SERVER_ID = "local"
 _SERVER_ID = re.compile(r"[A-Za-z0-9_.-]{1,64}")
+
+
+class _Forks:
+    """How many forks this process is from the one that imported quadzen: a connection opened
+    before a fork is the parent's (``Connection._check_open``), seen without a getpid system
+    call on every request (about 1 µs here)."""
+
+    count = 0
+
+    @classmethod
+    def after_fork_in_child(cls) -> None:
+        cls.count += 1
+
+
+os.register_at_fork(after_in_child=_Forks.after_fork_in_child)
 #: A server reached over a connection: over its own session, or a forked child's relay.
 Link = ServerLink | RelayLink
 
@@ -165,6 +180,7 @@ class Connection:
         self.server_log: Path | None = None
         self._zenoh_config = zenoh_config
         self._pid = os.getpid()
+        self._forks = _Forks.count
         self._lock = threading.Lock()
         self._links_lock = threading.Lock()
         self._links: dict[str, Link] = {}
@@ -504,7 +520,7 @@ class Connection:
     def _check_open(self) -> None:
         if self._closed:
             raise QuadzenError("this connection is closed")
-        if os.getpid() != self._pid:
+        if _Forks.count != self._forks:
             raise QuadzenError(
                 "this connection was opened by the parent of this forked process and cannot be used here; "
                 "make the env in this process instead (quadzen connects forked processes by themselves)"

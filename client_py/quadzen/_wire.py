@@ -57,6 +57,7 @@ def server_token_key(server_id: str) -> str:
 
 F32 = npt.NDArray[np.float32]
 U8 = npt.NDArray[np.uint8]
+BOOL = npt.NDArray[np.bool_]
 
 _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
@@ -299,16 +300,17 @@ class MakeReply:
 
 @dataclass(slots=True)
 class BatchReply:
-    """One row per env; every array is a read-only view into the reply bytes. ``command`` is
-    N x 4 (c_cmd, w_des x, y, z applied in the step). ``final_obs`` and ``final_mask`` are
-    empty unless the handle autoresets on the same step."""
+    """One row per env; every array is a read-only view into the reply bytes. ``obs`` is N x D,
+    ``privileged`` N x P, ``command`` N x 4 (c_cmd, w_des x, y, z applied in the step).
+    ``final_obs`` (N x D) and ``final_mask`` are empty unless the handle autoresets on the same
+    step. The episode flags are bool (0 or 1 on the wire)."""
 
     num_envs: int
     obs_len: int
     obs: F32
     reward: F32
-    terminated: U8
-    truncated: U8
+    terminated: BOOL
+    truncated: BOOL
     t: F32
     e_p: F32
     ref_speed: F32
@@ -316,7 +318,7 @@ class BatchReply:
     privileged: F32
     command: F32
     final_obs: F32
-    final_mask: U8
+    final_mask: BOOL
     reset_mask: U8
 
 
@@ -381,75 +383,94 @@ class _BatchLayout:
     """Where every column of one batch reply layout sits, learnt from a reply decoded the long
     way: a handle's replies all share one (its N, D and P do not change). A reply of that
     length whose header and column lengths all match it decodes as that reply did, so the fast
-    path checks them in one ``struct`` call and cuts the columns as slices of a few
-    ``frombuffer`` views (one per dtype and byte alignment) instead of reading field by field."""
+    path checks them in one ``struct`` call and makes each column with one ``ndarray`` call, in
+    its final shape and dtype. It runs right after a wait on the network, when every Python and
+    numpy call costs several times what it does in a tight loop, so it makes no call it can
+    avoid: empty columns are kept, not remade."""
 
-    __slots__ = ("bases", "check", "columns", "expected", "num_envs", "obs_len")
+    __slots__ = ("check", "columns", "expected", "length", "num_envs", "obs_len")
 
     def __init__(self, out: BatchReply) -> None:
         self.num_envs, self.obs_len = out.num_envs, out.obs_len
         parts, expected = ["<II"], [out.num_envs, out.obs_len]
         pos = 8
-        found: list[tuple[np.dtype[Any], int, int]] = []
+        #: Per column, in wire order: the kept empty array, or (shape, dtype, byte offset).
+        self.columns: list[tuple[Any, ...] | npt.NDArray[Any]] = []
         for name in _COLUMN_NAMES:
             column: npt.NDArray[Any] = getattr(out, name)
             parts.append("Q")  # the column's length, right where the previous column ends
-            found.append((column.dtype, pos + 8, column.size))
             expected.append(column.size)
-            pos += 8 + column.size * column.dtype.itemsize
-            parts.append(f"{column.size * column.dtype.itemsize}x")
+            self.columns.append(column if column.size == 0 else (column.shape, column.dtype, pos + 8))
+            pos += 8 + column.nbytes
+            parts.append(f"{column.nbytes}x")
         self.check = struct.Struct("".join(parts[:-1]))
         self.expected = tuple(expected)
-        # One view per (dtype, alignment) from its first column to the end; columns are slices.
-        index: dict[tuple[str, int], int] = {}
-        self.bases: list[tuple[np.dtype[Any], int, int]] = []
-        self.columns: list[tuple[int, int, int]] = []
-        for dtype, data, count in found:
-            key = (dtype.str, data % dtype.itemsize)
-            if key not in index:
-                index[key] = len(self.bases)
-                self.bases.append((dtype, (pos - data) // dtype.itemsize, data))
-            b = index[key]
-            start = (data - self.bases[b][2]) // dtype.itemsize
-            self.columns.append((b, start, start + count))
+        self.length = pos
 
     def decode(self, buf: bytes) -> BatchReply | None:
         """The reply, or None when ``buf`` is not of this layout."""
-        if self.check.unpack_from(buf) != self.expected:
+        if len(buf) != self.length or self.check.unpack_from(buf) != self.expected:
             return None
-        frombuffer = np.frombuffer
-        views = [frombuffer(buf, dtype, count, offset) for dtype, count, offset in self.bases]
-        cut: list[Any] = [views[b][i:j] for b, i, j in self.columns]
+        nd = np.ndarray
+        cut: list[Any] = [c if type(c) is not tuple else nd(c[0], c[1], buf, c[2]) for c in self.columns]
         return BatchReply(self.num_envs, self.obs_len, *cut)
 
 
 #: The batch reply columns, in wire order.
 _COLUMN_NAMES: Final = tuple(f.name for f in dataclasses.fields(BatchReply))[2:]
-#: Layouts seen, by reply length and header; a client sees one per handle shape.
-_LAYOUTS: dict[tuple[int, bytes], _BatchLayout] = {}
-_MAX_LAYOUTS: Final = 64
+#: The columns with one entry per env.
+_PER_ENV: Final = ("reward", "terminated", "truncated", "t", "e_p", "ref_speed", "crash", "reset_mask")
+
+
+def _shaped(out: BatchReply) -> BatchReply:
+    """``out`` with its columns checked against its N and D, and in the shapes and dtypes the
+    envs hand out: one row per env (obs, final_obs, privileged and command are N x k) and the
+    episode flags as bool."""
+    n, d = out.num_envs, out.obs_len
+    if (
+        n == 0
+        or any(getattr(out, name).size != n for name in _PER_ENV)
+        or out.obs.size != n * d
+        or out.command.size != 4 * n
+        or out.privileged.size % n
+        or out.final_obs.size not in (0, n * d)
+        or out.final_mask.size not in (0, n)
+    ):
+        raise WireError(f"batch reply arrays do not match {n} envs x {d} observations")
+    out.obs = out.obs.reshape(n, d)
+    out.final_obs = out.final_obs.reshape(n if out.final_obs.size else 0, d)
+    out.privileged = out.privileged.reshape(n, -1)
+    out.command = out.command.reshape(n, 4)
+    out.terminated = out.terminated.view(np.bool_)
+    out.truncated = out.truncated.view(np.bool_)
+    out.final_mask = out.final_mask.view(np.bool_)
+    return out
 
 
 def decode_batch_reply(buf: bytes) -> BatchReply:
-    key = (len(buf), buf[:8])
-    layout = _LAYOUTS.get(key)
-    if layout is not None:
-        fast = layout.decode(buf)
-        if fast is not None:
-            return fast
-    out: BatchReply = _batch(buf)
-    n, d = out.num_envs, out.obs_len
-    if (
-        out.obs.size != n * d
-        or out.reward.size != n
-        or out.command.size != 4 * n
-        or out.final_obs.size not in (0, n * d)
-    ):
-        raise WireError(f"batch reply arrays do not match {n} envs x {d} observations")
-    if len(_LAYOUTS) >= _MAX_LAYOUTS:
-        _LAYOUTS.clear()
-    _LAYOUTS[key] = _BatchLayout(out)
-    return out
+    """A batch reply decoded field by field (``BatchDecoder`` learns its layout)."""
+    return _shaped(_batch(buf))
+
+
+class BatchDecoder:
+    """Decodes the batch replies of one handle: the first the long way, then every reply of
+    the same layout through it (``_BatchLayout``); another layout is decoded the long way and
+    learnt in its place."""
+
+    __slots__ = ("_layout",)
+
+    def __init__(self) -> None:
+        self._layout: _BatchLayout | None = None
+
+    def decode(self, buf: bytes) -> BatchReply:
+        layout = self._layout
+        if layout is not None:
+            fast = layout.decode(buf)
+            if fast is not None:
+                return fast
+        out = decode_batch_reply(buf)
+        self._layout = _BatchLayout(out)
+        return out
 
 
 def decode_render_reply(buf: bytes) -> RenderReply:
@@ -526,6 +547,12 @@ def encode_step(handle: int, actions: F32) -> bytes:
     """``actions`` should already be a C-contiguous little-endian float32 array (then it is
     copied once, into the payload)."""
     return _step_request(handle=handle, actions=actions)
+
+
+def step_head(handle: int, num_envs: int) -> bytes:
+    """The bytes of every step request of ``handle`` before its actions: with the N x 4
+    actions' little-endian float32 bytes after them, the same request as ``encode_step``."""
+    return _step_request(handle=handle, actions=np.zeros(0, np.float32))[:-8] + _U64.pack(4 * num_envs)
 
 
 def encode_close(handle: int) -> bytes:

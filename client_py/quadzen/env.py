@@ -236,8 +236,8 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
             "e_p": r.e_p[0],
             "ref_speed": r.ref_speed[0],
             "crash": r.crash[0],
-            "privileged": r.privileged.copy(),
-            "command": r.command.copy(),
+            "privileged": r.privileged[0].copy(),
+            "command": r.command[0].copy(),
         }
 
     def reset(
@@ -253,11 +253,11 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
             seed = int(self.np_random.integers(0, 2**63 - 1))
         self._seeded = True
         r = self._handle.reset(None if seed is None else [seed])
-        return r.obs.copy(), self._info(r)
+        return r.obs[0].copy(), self._info(r)
 
     def step(self, action: ActType) -> tuple[ObsType, float, bool, bool, dict[str, Any]]:
         r = self._handle.step(action)
-        return r.obs.copy(), float(r.reward[0]), bool(r.terminated[0]), bool(r.truncated[0]), self._info(r)
+        return r.obs[0].copy(), float(r.reward[0]), bool(r.terminated[0]), bool(r.truncated[0]), self._info(r)
 
     def render(self) -> npt.NDArray[np.uint8] | None:  # type: ignore[override]
         """With ``render_mode="rgb_array"``, the frame of the vehicle now; otherwise nothing

@@ -22,9 +22,6 @@ from quadzen.env import RENDER_MODES, ServerBacked, box_from_spec, render_mode_c
 from quadzen.errors import InvalidArgument, QuadzenError
 from quadzen.fleet import servers as list_servers
 
-#: ``view`` with a dtype instance skips converting ``np.bool_`` to one on every step.
-_BOOL = np.dtype(np.bool_)
-
 StepReturn = tuple[
     npt.NDArray[np.float32],
     npt.NDArray[np.float32],
@@ -167,6 +164,7 @@ class TrackVectorEnv(
         self.render_mode = render_mode
         self.render_envs = list(render_envs)
         self._all = np.ones(num_envs, dtype=bool)
+        self._same_step = mode == AutoresetMode.SAME_STEP
 
     def _sharded(
         self,
@@ -231,14 +229,14 @@ class TrackVectorEnv(
         return tuple(self._handle.render(i, width, height, camera) for i in self.render_envs)
 
     def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
-        n, every = self.num_envs, self._all
+        every = self._all
         info: dict[str, Any] = {
             "t": r.t,
             "e_p": r.e_p,
             "ref_speed": r.ref_speed,
             "crash": r.crash,
-            "privileged": r.privileged.reshape(n, -1),
-            "command": r.command.reshape(n, 4),
+            "privileged": r.privileged,
+            "command": r.command,
             "_t": every,
             "_e_p": every,
             "_ref_speed": every,
@@ -246,9 +244,9 @@ class TrackVectorEnv(
             "_privileged": every,
             "_command": every,
         }
-        if self.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP:
-            info["final_obs"] = r.final_obs.reshape(n, -1)
-            info["_final_obs"] = r.final_mask.view(_BOOL)
+        if self._same_step:
+            info["final_obs"] = r.final_obs
+            info["_final_obs"] = r.final_mask
         return info
 
     def reset(
@@ -260,10 +258,11 @@ class TrackVectorEnv(
         super().reset(seed=base)
         mask = None if options is None else options.get("reset_mask")
         r = self._handle.reset(seeds, mask)
-        return r.obs.reshape(self.num_envs, -1), self._info(r)
+        return r.obs, self._info(r)
 
     def step(self, actions: npt.ArrayLike) -> StepReturn:
-        self._idle("step()")
+        if self._pending is not None:
+            self._idle("step()")
         return self._result(self._handle.step(actions))
 
     def step_async(self, actions: npt.ArrayLike) -> None:
@@ -288,13 +287,7 @@ class TrackVectorEnv(
             raise QuadzenError(f"{call} between step_async() and step_wait(): call step_wait() first")
 
     def _result(self, r: _wire.BatchReply) -> StepReturn:
-        return (
-            r.obs.reshape(self.num_envs, -1),
-            r.reward,
-            r.terminated.view(_BOOL),
-            r.truncated.view(_BOOL),
-            self._info(r),
-        )
+        return r.obs, r.reward, r.terminated, r.truncated, self._info(r)
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pending is not None:

@@ -31,7 +31,8 @@ def same(decoded: Any, expected: Any, path: str = "") -> None:
         for k, v in expected.items():
             same(getattr(decoded, k), v, f"{path}.{k}")
     elif isinstance(expected, list):
-        values = list(decoded)
+        # The vectors hold arrays flat; the decoder gives them one row per env.
+        values = list(np.ravel(decoded) if isinstance(decoded, np.ndarray) else decoded)
         assert len(values) == len(expected), path
         for i, (d, e) in enumerate(zip(values, expected, strict=True)):
             same(d, e, f"{path}[{i}]")
@@ -93,7 +94,10 @@ def test_requests_encode_to_the_rust_bytes() -> None:
     assert _wire.encode_reset(e["handle"], e["seeds"], np.array(e["mask"], dtype=bool)) == raw
 
     raw, e = load("step_request")
-    assert _wire.encode_step(e["handle"], np.array(e["actions"], dtype=np.float32)) == raw
+    actions = np.array(e["actions"], dtype=np.float32)
+    assert _wire.encode_step(e["handle"], actions) == raw
+    # The handle's cached head, as the step's fast path sends it.
+    assert _wire.step_head(e["handle"], actions.size // 4) + actions.tobytes() == raw
 
     raw, e = load("close_request")
     assert _wire.encode_close(e["handle"]) == raw
@@ -141,11 +145,14 @@ def test_the_cached_layout_decodes_as_the_field_by_field_decoder(n: int, d: int,
     rng = np.random.default_rng(n)
     first, second = batch(n, d, p, final, rng), batch(n, d, p, final, rng)
     _wire.decode_batch_reply(first)  # learns the layout
-    fast, slow = _wire.decode_batch_reply(second), _wire._batch(second)
+    fast, slow = _wire.decode_batch_reply(second), _wire._shaped(_wire._batch(second))
     assert (fast.num_envs, fast.obs_len) == (slow.num_envs, slow.obs_len)
     for a, b in zip(columns(fast), columns(slow), strict=True):
-        assert a.dtype == b.dtype and not a.flags.writeable
-        np.testing.assert_array_equal(a, b)
+        assert (a.dtype, a.shape) == (b.dtype, b.shape) and not a.flags.writeable
+        # Bytes, not values: the random flag bytes are not canonical bools.
+        assert a.tobytes() == b.tobytes()
+    assert fast.obs.shape == (n, d) and fast.privileged.shape == (n, p) and fast.command.shape == (n, 4)
+    assert fast.terminated.dtype == np.bool_ and fast.final_obs.shape == ((n, d) if final else (0, d))
 
 
 def test_a_reply_of_the_same_length_but_other_columns_is_not_cut_by_the_cached_layout() -> None:
@@ -160,10 +167,9 @@ def test_a_reply_of_the_same_length_but_other_columns_is_not_cut_by_the_cached_l
         "BatchReply", **{**fields, "t": np.zeros(2, np.float32), "privileged": fields["privileged"][1:]}
     )
     assert len(other) == len(first) and other[:8] == first[:8]
-    got = _wire.decode_batch_reply(other)
-    assert got.t.size == 2 and got.privileged.size == 10
-    for a, b in zip(columns(got), columns(_wire._batch(other)), strict=True):
-        np.testing.assert_array_equal(a, b)
+    # Cut by the cached layout, it would decode without a word; the long way finds t too long.
+    with pytest.raises(_wire.WireError, match="do not match 1 envs x 8"):
+        _wire.decode_batch_reply(other)
     with pytest.raises(_wire.WireError):
         _wire.decode_batch_reply(other[:-1])
 
