@@ -5,6 +5,7 @@
 //! it advances in fixed physics steps of the rate loop's period, integrated with RK4 (the
 //! motors in closed form, `motors`).
 
+mod lane;
 mod latency;
 mod mixer;
 mod motors;
@@ -28,11 +29,12 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::control::{Estimate, RateCommand};
 use crate::frames::{GRAVITY, Vec3};
+use lane::{Pair, V3};
 use latency::Latency;
 pub(crate) use latency::queue_bytes as latency_queue_bytes;
 use motors::{Motors, RotorForces, RotorModel};
-use rate_loop::RateLoop;
-use rigid_body::{Drive, Inputs};
+use rate_loop::{RateLoop, ideal_torque};
+use rigid_body::{Body, Inputs, Stage};
 use sampled_estimate::SampledEstimate;
 use wind::Wind;
 
@@ -223,42 +225,112 @@ impl Plant {
     pub fn physics_step(&mut self, dt: f64) {
         let cmd = self.latency.active(self.t);
         self.active_cmd = cmd;
-        let kp = Vec3::from(self.params.rate_loop.kp);
-        // The actuation at the step's start, middle and end (the RK4 stages' times).
-        let forces: [RotorForces; 3];
-        let ideal_cmd: RateCommand;
-        let drives = match self.params.actuation {
+        let u = self.inputs();
+        let x0 = Body::of(&self.state);
+        let mut p = V3::of(&self.state.p);
+        let x1 = match self.params.actuation {
             Actuation::Ideal => {
-                ideal_cmd = RateCommand { c_cmd: self.produced(cmd.c_cmd), ..cmd };
-                [Drive::Ideal { cmd: &ideal_cmd, kp: &kp, drag: &self.drag }; 3]
+                let ideal = RateCommand { c_cmd: self.produced(cmd.c_cmd), ..cmd };
+                let (kp, inertia, drag) = (Vec3::from(self.params.rate_loop.kp), self.inertia, V3::of(&self.drag));
+                // The continuous rate loop acts on each stage's own rates.
+                rigid_body::step(&mut p, &x0, dt, &u, |_, w| Stage {
+                    c: ideal.c_cmd,
+                    tau: V3::of(&ideal_torque(&ideal, &kp, &w.vec3(), &inertia)),
+                    drag,
+                    h_z: 0.0,
+                })
             }
             Actuation::Rotors => {
-                let tau = self.rate_loop.torque(&cmd, &self.state.w, &self.inertia, dt);
-                self.rotor_cmd = self.mixer.mix(self.model_mass * cmd.c_cmd, &tau);
-                // Effect (h): the rotors give (1 + e) times the thrust asked for.
-                let f_cmd = self.rotor_cmd.map(|f| f * (1.0 + self.params.thrust_error));
-                if self.motors.lag() {
-                    let f0 = self.state.rotor_thrust;
-                    let (f_half, f_end) = self.motors.response(&f0, &f_cmd, dt);
-                    let start = self.forces_now.unwrap_or_else(|| self.rotor_model.forces(&f0));
-                    forces = [start, self.rotor_model.forces(&f_half), self.rotor_model.forces(&f_end)];
-                    self.state.rotor_thrust = f_end;
-                } else {
-                    forces = [self.rotor_model.forces(&f_cmd); 3];
-                    self.state.rotor_thrust = f_cmd;
-                }
-                self.forces_now = Some(forces[2]);
-                forces.each_ref().map(Drive::Rotors)
+                let stages = self.rotor_stages(&cmd, dt);
+                rigid_body::step(&mut p, &x0, dt, &u, |k, _| stages[k])
             }
         };
-        let ab_zero = self.torque_a == Vec3::zeros() && self.torque_b == Vec3::zeros();
-        let inputs = Inputs {
-            inertia: &self.inertia,
+        x1.store(p, &mut self.state);
+        self.finish_step(dt);
+    }
+
+    /// `a.advance(duration)` then `b.advance(duration)`, bit for bit, with both rigid bodies
+    /// stepped in one lane pair when they can be (`pairs_with`): the RK4 of two plants costs
+    /// about 0.6 of two alone.
+    pub fn advance_pair(a: &mut Plant, b: &mut Plant, duration: f64) {
+        if !a.pairs_with(b) {
+            a.advance(duration);
+            b.advance(duration);
+            return;
+        }
+        let n = physics_steps(duration, a.params.rate_loop.rate_hz) as usize;
+        let dt = duration / n as f64;
+        for _ in 0..n {
+            Plant::physics_step_pair(a, b, dt);
+        }
+    }
+
+    /// Whether `advance_pair` can step the two in lockstep: both with rotors (the ideal
+    /// plant's rate loop acts inside the stages), the same physics steps, and the A and B
+    /// terms present in both or neither.
+    fn pairs_with(&self, other: &Plant) -> bool {
+        self.params.actuation == Actuation::Rotors
+            && other.params.actuation == Actuation::Rotors
+            && self.params.rate_loop.rate_hz == other.params.rate_loop.rate_hz
+            && self.torque_ab().is_some() == other.torque_ab().is_some()
+    }
+
+    fn physics_step_pair(a: &mut Plant, b: &mut Plant, dt: f64) {
+        let (cmd_a, cmd_b) = (a.latency.active(a.t), b.latency.active(b.t));
+        a.active_cmd = cmd_a;
+        b.active_cmd = cmd_b;
+        let u = Inputs::pair(&a.inputs(), &b.inputs());
+        let x0 = Body::pair(&Body::of(&a.state), &Body::of(&b.state));
+        let mut p = V3::pair(V3::of(&a.state.p), V3::of(&b.state.p));
+        let (sa, sb) = (a.rotor_stages(&cmd_a, dt), b.rotor_stages(&cmd_b, dt));
+        let stages: [Stage<Pair>; 3] = std::array::from_fn(|k| Stage::pair(&sa[k], &sb[k]));
+        let x1 = rigid_body::step(&mut p, &x0, Pair::splat(dt), &u, |k, _| stages[k]);
+        let ((ya, yb), (pa, pb)) = (x1.split(), p.split());
+        ya.store(pa, &mut a.state);
+        yb.store(pb, &mut b.state);
+        a.finish_step(dt);
+        b.finish_step(dt);
+    }
+
+    /// The A and B torque terms of P (4), `None` when both are zero (every shipped plant).
+    fn torque_ab(&self) -> Option<(V3<f64>, V3<f64>)> {
+        let zero = self.torque_a == Vec3::zeros() && self.torque_b == Vec3::zeros();
+        (!zero).then(|| (V3::of(&self.torque_a), V3::of(&self.torque_b)))
+    }
+
+    fn inputs(&self) -> Inputs<f64> {
+        Inputs {
+            inertia: V3::of(&self.inertia),
             kh: self.params.kh,
-            torque_ab: (!ab_zero).then_some((&self.torque_a, &self.torque_b)),
-            wind: self.wind.velocity(),
+            torque_ab: self.torque_ab(),
+            wind: V3::of(&self.wind.velocity()),
+        }
+    }
+
+    /// The rate loop's tick, the mixer and the motors over a step of `dt` under `cmd`: what
+    /// the rotors exert at the step's start, middle and end (the RK4 stages' times). Leaves
+    /// the rotor thrusts at the step's end.
+    fn rotor_stages(&mut self, cmd: &RateCommand, dt: f64) -> [RotorForces; 3] {
+        let tau = self.rate_loop.torque(cmd, &self.state.w, &self.inertia, dt);
+        self.rotor_cmd = self.mixer.mix(self.model_mass * cmd.c_cmd, &tau);
+        // Effect (h): the rotors give (1 + e) times the thrust asked for.
+        let f_cmd = self.rotor_cmd.map(|f| f * (1.0 + self.params.thrust_error));
+        let forces = if self.motors.lag() {
+            let f0 = self.state.rotor_thrust;
+            let (f_half, f_end) = self.motors.response(&f0, &f_cmd, dt);
+            let start = self.forces_now.unwrap_or_else(|| self.rotor_model.forces(&f0));
+            self.state.rotor_thrust = f_end;
+            [start, self.rotor_model.forces(&f_half), self.rotor_model.forces(&f_end)]
+        } else {
+            self.state.rotor_thrust = f_cmd;
+            [self.rotor_model.forces(&f_cmd); 3]
         };
-        rigid_body::step(&mut self.state, dt, &inputs, drives);
+        self.forces_now = Some(forces[2]);
+        forces
+    }
+
+    /// What follows the rigid body's step: the wind, the clock, the motion-capture samples.
+    fn finish_step(&mut self, dt: f64) {
         self.wind.advance(dt, &mut self.rng_wind);
         self.t += dt;
         if let Some(s) = &mut self.sampled {

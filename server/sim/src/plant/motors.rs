@@ -8,8 +8,9 @@
 //! step instead of four, the one at s = 0 being the last step's at s = dt.
 
 use crate::frames::{GRAVITY, Vec3};
+use crate::plant::lane::V3;
 use crate::plant::mixer::{SIGN_X, SIGN_Y, SPIN};
-use crate::plant::rigid_body::rotor_speed_drag_scale;
+use crate::plant::rigid_body::{Stage, rotor_speed_drag_scale};
 use crate::plant::{DragModel, PlantParams};
 
 /// The closed-form response of the four motors over one held command.
@@ -49,18 +50,7 @@ impl Motors {
 }
 
 /// What the rotors exert at one instant: their share of P (2) and P (4).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct RotorForces {
-    /// Collective thrust over mass, before the k_h term of P (5), m/s^2.
-    pub c: f64,
-    /// Body torque of the thrusts and yaw moments, N m.
-    pub tau: Vec3,
-    /// The drag coefficients D at the rotors' speed (effect (a)), 1/s.
-    pub drag: Vec3,
-    /// The rotors' angular momentum along z_B, N m s: tau_g = w x (0, 0, h_z), P (4). Zero
-    /// without the gyroscopic torque.
-    pub h_z: f64,
-}
+pub(crate) type RotorForces = Stage<f64>;
 
 /// The constants that turn four rotor thrusts into `RotorForces`.
 #[derive(Debug, Clone)]
@@ -110,6 +100,11 @@ impl RotorModel {
             DragModel::RotorSpeed => rotor_speed_drag_scale(omega.iter().sum(), self.sqrt_f_hover) * self.drag,
         };
         let spin: f64 = (0..4).map(|i| -SPIN[i] * omega[i]).sum();
-        RotorForces { c: total / self.mass, tau, drag, h_z: self.gyro.map_or(0.0, |k| k * spin) }
+        RotorForces {
+            c: total / self.mass,
+            tau: V3::of(&tau),
+            drag: V3::of(&drag),
+            h_z: self.gyro.map_or(0.0, |k| k * spin),
+        }
     }
 }
