@@ -219,6 +219,34 @@ impl Flight {
 
     /// Sends `cmd` and advances one control period. Returns the record of the step's start.
     pub fn apply(&mut self, cmd: RateCommand) -> StepRecord {
+        let record = self.begin_apply(cmd);
+        self.plant.advance(self.control_dt);
+        self.end_apply();
+        record
+    }
+
+    /// `a.apply(cmd_a)` and `b.apply(cmd_b)`, bit for bit, with the two plants stepped in
+    /// lockstep where they can be (`Plant::advance_pair`).
+    pub fn apply_pair(
+        a: &mut Flight,
+        b: &mut Flight,
+        cmd_a: RateCommand,
+        cmd_b: RateCommand,
+    ) -> (StepRecord, StepRecord) {
+        let records = (a.begin_apply(cmd_a), b.begin_apply(cmd_b));
+        if a.control_dt == b.control_dt {
+            Plant::advance_pair(&mut a.plant, &mut b.plant, a.control_dt);
+        } else {
+            a.plant.advance(a.control_dt);
+            b.plant.advance(b.control_dt);
+        }
+        a.end_apply();
+        b.end_apply();
+        records
+    }
+
+    /// The record of the step's start, and `cmd` sent (and given to the predictor).
+    fn begin_apply(&mut self, cmd: RateCommand) -> StepRecord {
         let flat = self.sample_now();
         let s = *self.plant.state();
         let record = StepRecord {
@@ -239,11 +267,14 @@ impl Flight {
             p.send(self.plant.time(), cmd);
         }
         self.plant.send(cmd);
-        self.plant.advance(self.control_dt);
+        record
+    }
+
+    /// After the plant's advance: the crash check against the reference now.
+    fn end_apply(&mut self) {
         let after = self.plant.state().p;
         let p_ref = self.sample_now().p;
         self.crashed = self.crash.check(&after, &p_ref);
-        record
     }
 
     /// One step of the baseline controller alone.

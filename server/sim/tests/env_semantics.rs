@@ -261,3 +261,57 @@ fn ref_speed_describes_the_time_after_the_step_in_every_autoreset_mode() {
         assert!(resets > 0, "{mode:?}: no episode ended");
     }
 }
+
+/// Env i of a batch, stepped with `actions(step, i)` and reset alone at `reset_at` if it is
+/// `reset_env`, against the same env in a batch of one: every output to the bit. Envs step in
+/// pairs whose plants share a SIMD kernel; a pair comes apart when one of them resets.
+fn assert_batch_envs_step_as_alone(mode: AutoresetMode) {
+    let s = scenario(RANDOMIZED, 0.4);
+    let (n, steps, reset_env, reset_at) = (5, 70, 2, 9);
+    let actions = |step: usize, i: usize| {
+        std::array::from_fn::<f32, 4, _>(|j| (0.3 * step as f32 + i as f32 + j as f32).sin() * 0.8)
+    };
+    let outputs = |batch: &mut TrackEnvBatch, first: usize| {
+        let mut out = BatchOutput::default();
+        batch.reset(None, None, &mut out).expect("reset");
+        let mut seen = Vec::new();
+        for step in 0..steps {
+            if step == reset_at && (first..first + batch.len()).contains(&reset_env) {
+                let mask: Vec<bool> = (first..first + batch.len()).map(|i| i == reset_env).collect();
+                batch.reset(None, Some(&mask), &mut out).expect("masked reset");
+            }
+            let a: Vec<f32> = (first..first + batch.len()).flat_map(|i| actions(step, i)).collect();
+            batch.step(&a, &mut out).expect("valid step");
+            seen.push(out.clone());
+        }
+        seen
+    };
+    let together = outputs(&mut TrackEnvBatch::new(s.clone(), n, 3, mode), 0);
+    let d = together[0].obs.len() / n;
+    for i in 0..n {
+        let alone = outputs(&mut TrackEnvBatch::new(s.clone(), 1, 3 + i as u64, mode), i);
+        for (step, (t, a)) in together.iter().zip(&alone).enumerate() {
+            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            let what = format!("env {i}, step {step}");
+            assert_eq!(bits(&t.obs[i * d..(i + 1) * d]), bits(&a.obs), "{what}: obs");
+            assert_eq!(bits(&t.privileged[i * 10..(i + 1) * 10]), bits(&a.privileged), "{what}: privileged");
+            assert_eq!(bits(&t.final_obs[i * d..(i + 1) * d]), bits(&a.final_obs), "{what}: final obs");
+            assert_eq!(t.reward[i].to_bits(), a.reward[0].to_bits(), "{what}: reward");
+            assert_eq!(
+                (t.terminated[i], t.truncated[i], t.reset_mask[i]),
+                (a.terminated[0], a.truncated[0], a.reset_mask[0]),
+                "{what}"
+            );
+        }
+    }
+}
+
+#[test]
+fn batch_envs_step_bit_for_bit_as_alone_next_step_autoreset() {
+    assert_batch_envs_step_as_alone(AutoresetMode::NextStep);
+}
+
+#[test]
+fn batch_envs_step_bit_for_bit_as_alone_same_step_autoreset() {
+    assert_batch_envs_step_as_alone(AutoresetMode::SameStep);
+}

@@ -130,7 +130,8 @@ pub struct TrackEnvBatch {
     autoreset: AutoresetMode,
     ended: Vec<bool>,
     obs_len: usize,
-    scratch: Vec<EnvOut>,
+    /// Per pair of envs (`step_pair`); the last holds one env when N is odd.
+    scratch: Vec<[EnvOut; 2]>,
 }
 
 impl TrackEnvBatch {
@@ -240,25 +241,27 @@ impl TrackEnvBatch {
         self.prepare(out);
         let d = self.obs_len;
         let mode = self.autoreset;
-        let items =
-            self.envs.iter_mut().zip(self.ended.iter_mut()).zip(out.obs.chunks_mut(d).zip(out.final_obs.chunks_mut(d)));
+        // Envs go in pairs, whose plants step in lockstep (`TrackEnv::step_pair`).
         if n >= PARALLEL_FROM {
             self.envs
-                .par_iter_mut()
-                .zip(self.ended.par_iter_mut())
-                .zip(out.obs.par_chunks_mut(d).zip(out.final_obs.par_chunks_mut(d)))
-                .zip(actions.par_chunks(4))
-                .map(|(((env, ended), (obs, fin)), a)| step_one(mode, env, ended, obs, fin, a))
+                .par_chunks_mut(2)
+                .zip(self.ended.par_chunks_mut(2))
+                .zip(out.obs.par_chunks_mut(2 * d).zip(out.final_obs.par_chunks_mut(2 * d)))
+                .zip(actions.par_chunks(8))
+                .map(|(((envs, ended), (obs, fin)), a)| step_pair(mode, envs, ended, obs, fin, a))
                 .collect_into_vec(&mut self.scratch);
         } else {
+            let pairs = self
+                .envs
+                .chunks_mut(2)
+                .zip(self.ended.chunks_mut(2))
+                .zip(out.obs.chunks_mut(2 * d).zip(out.final_obs.chunks_mut(2 * d)))
+                .zip(actions.chunks(8));
             self.scratch.clear();
-            self.scratch.extend(
-                items
-                    .zip(actions.chunks(4))
-                    .map(|(((env, ended), (obs, fin)), a)| step_one(mode, env, ended, obs, fin, a)),
-            );
+            self.scratch
+                .extend(pairs.map(|(((envs, ended), (obs, fin)), a)| step_pair(mode, envs, ended, obs, fin, a)));
         }
-        for (i, r) in self.scratch.iter().enumerate() {
+        for (i, r) in self.scratch.iter().flatten().take(n).enumerate() {
             out.reward[i] = r.result.reward;
             out.terminated[i] = u8::from(r.result.terminated);
             out.truncated[i] = u8::from(r.result.truncated);
@@ -273,6 +276,41 @@ impl TrackEnvBatch {
     }
 }
 
+/// Two envs' steps (or the last env's, when N is odd) under the autoreset `mode`, as
+/// `step_one` of each: in lockstep when both step, one by one when one of them resets.
+fn step_pair(
+    mode: AutoresetMode,
+    envs: &mut [TrackEnv],
+    ended: &mut [bool],
+    obs: &mut [f32],
+    final_obs: &mut [f32],
+    actions: &[f32],
+) -> [EnvOut; 2] {
+    let d = obs.len() / envs.len();
+    let resets = mode == AutoresetMode::NextStep && ended.iter().any(|e| *e);
+    match (envs, ended) {
+        ([x, y], [ended_x, ended_y]) if !resets => {
+            let ((obs_x, obs_y), (fin_x, fin_y)) = (obs.split_at_mut(d), final_obs.split_at_mut(d));
+            let (a_x, a_y) = (row(actions, 0), row(actions, 1));
+            let [r_x, r_y] = TrackEnv::step_pair(x, y, [&a_x, &a_y], [&mut *obs_x, &mut *obs_y]);
+            [after_step(mode, x, ended_x, obs_x, fin_x, r_x), after_step(mode, y, ended_y, obs_y, fin_y, r_y)]
+        }
+        (envs, ended) => {
+            let mut out = [EnvOut::default(); 2];
+            let items = envs.iter_mut().zip(ended.iter_mut()).zip(obs.chunks_mut(d).zip(final_obs.chunks_mut(d)));
+            for (k, ((env, ended), (obs, fin))) in items.enumerate() {
+                out[k] = step_one(mode, env, ended, obs, fin, &row(actions, k));
+            }
+            out
+        }
+    }
+}
+
+/// Row `k` of N x 4 actions.
+fn row(actions: &[f32], k: usize) -> [f32; 4] {
+    std::array::from_fn(|i| actions[4 * k + i])
+}
+
 /// One env's step under the autoreset `mode`; `ended` carries "the last step ended it".
 fn step_one(
     mode: AutoresetMode,
@@ -280,15 +318,26 @@ fn step_one(
     ended: &mut bool,
     obs: &mut [f32],
     final_obs: &mut [f32],
-    action: &[f32],
+    a: &[f32; 4],
 ) -> EnvOut {
-    let a = [action[0], action[1], action[2], action[3]];
     if mode == AutoresetMode::NextStep && *ended {
         let info = env.reset(None, obs);
         *ended = false;
         return EnvOut { result: StepResult { info, ..StepResult::default() }, ended: false, reset: true };
     }
-    let result = env.step(&a, obs);
+    let result = env.step(a, obs);
+    after_step(mode, env, ended, obs, final_obs, result)
+}
+
+/// What follows an env's step: the same-step autoreset, or "ended" for the next one.
+fn after_step(
+    mode: AutoresetMode,
+    env: &mut TrackEnv,
+    ended: &mut bool,
+    obs: &mut [f32],
+    final_obs: &mut [f32],
+    result: StepResult,
+) -> EnvOut {
     let done = result.terminated || result.truncated;
     if mode == AutoresetMode::SameStep && done {
         final_obs.copy_from_slice(obs);

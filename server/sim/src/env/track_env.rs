@@ -7,7 +7,7 @@ use std::sync::Arc;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::control::ControlOutput;
+use crate::control::{ControlOutput, RateCommand};
 use crate::env::action::action_space;
 use crate::env::info::{self, StepInfo};
 use crate::env::observation::{ObsInputs, ObsLayout, observation_space};
@@ -122,13 +122,41 @@ impl TrackEnv {
     /// Advances one control step with `action` (each element in [-1, 1]; values outside are
     /// clipped; the caller rejects non-finite values).
     pub fn step(&mut self, action: &[f32; 4], obs: &mut [f32]) -> StepResult {
+        let (a, cmd) = self.command(action);
+        self.last_record = Some(self.flight.apply(cmd));
+        self.finish(a, cmd, obs)
+    }
+
+    /// `x.step(ax, obs_x)` and `y.step(ay, obs_y)`, bit for bit, with the two flights' plants
+    /// stepped in lockstep where they can be (`Flight::apply_pair`).
+    pub fn step_pair(
+        x: &mut TrackEnv,
+        y: &mut TrackEnv,
+        actions: [&[f32; 4]; 2],
+        obs: [&mut [f32]; 2],
+    ) -> [StepResult; 2] {
+        let [ax, ay] = actions;
+        let [obs_x, obs_y] = obs;
+        let ((a1, c1), (a2, c2)) = (x.command(ax), y.command(ay));
+        let (r1, r2) = Flight::apply_pair(&mut x.flight, &mut y.flight, c1, c2);
+        x.last_record = Some(r1);
+        y.last_record = Some(r2);
+        [x.finish(a1, c1, obs_x), y.finish(a2, c2, obs_y)]
+    }
+
+    /// The clipped action and the rate command it makes on top of the nominal one.
+    fn command(&mut self, action: &[f32; 4]) -> ([f32; 4], RateCommand) {
         let a = action::clip(action);
         let nominal = match self.pending {
             Some(p) => p,
             None => self.flight.observe().1,
         };
-        let cmd = action::rate_command(&self.spec, &self.scenario.plant().vehicle, &a, &nominal.command);
-        self.last_record = Some(self.flight.apply(cmd));
+        (a, action::rate_command(&self.spec, &self.scenario.plant().vehicle, &a, &nominal.command))
+    }
+
+    /// After the flight's step under `cmd` from the clipped action `a`: reward, flags, the
+    /// next observation.
+    fn finish(&mut self, a: [f32; 4], cmd: RateCommand, obs: &mut [f32]) -> StepResult {
         self.steps += 1;
 
         let flat = self.flight.reference_now();

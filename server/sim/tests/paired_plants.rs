@@ -1,0 +1,100 @@
+//! Two plants stepped in lockstep (`Plant::advance_pair`, both rigid bodies in one SIMD
+//! register) end bit for bit where each stepped alone ends, whatever differs between them;
+//! plants that cannot share a kernel step one by one.
+
+use quadzen_sim::control::RateCommand;
+use quadzen_sim::frames::Vec3;
+use quadzen_sim::plant::{Plant, PlantParams, State};
+
+const CONTROL_DT: f64 = 1.0 / 55.0;
+
+fn plant(params: &PlantParams, k: u64) -> Plant {
+    let mut p = Plant::new(params.clone());
+    let hover = params.vehicle.mass * 9.81 / 4.0;
+    let mut s = State::at_rest(Vec3::new(0.1 * k as f64, -0.2, 1.0), hover);
+    s.v = Vec3::new(1.0 + k as f64, -0.5, 0.2);
+    s.w = Vec3::new(0.3, -0.2 * k as f64, 0.1);
+    p.reset(s, 0.0, RateCommand { c_cmd: 9.81, ..RateCommand::default() }, 11 + k);
+    p
+}
+
+/// A command that keeps every part of the plant busy: thrust and rates changing each period,
+/// now and then into the mixer's limits.
+fn command(step: usize, k: usize) -> RateCommand {
+    let t = step as f64 * 0.37 + k as f64;
+    RateCommand {
+        c_cmd: 9.81 + 6.0 * t.sin(),
+        w_des: Vec3::new(2.0 * t.cos(), -1.5 * (1.3 * t).sin(), 0.8 * t.sin()),
+        w_dot_des: Vec3::new(10.0 * t.sin(), 5.0 * t.cos(), -3.0 * t.sin()),
+    }
+}
+
+/// Everything a plant reports after `steps` control periods, exactly (Debug prints every f64
+/// so that it reads back to the same bits).
+fn fly(a: &mut Plant, b: &mut Plant, paired: bool, steps: usize) -> [String; 2] {
+    for step in 0..steps {
+        a.send(command(step, 0));
+        b.send(command(step, 1));
+        if paired {
+            Plant::advance_pair(a, b, CONTROL_DT);
+        } else {
+            a.advance(CONTROL_DT);
+            b.advance(CONTROL_DT);
+        }
+    }
+    [a, b].map(|p| {
+        let est = p.estimate();
+        format!("{:?} {:?} {:?} {:?} {:?}", p.state(), p.time(), p.rotor_commands(), p.wind_velocity(), est)
+    })
+}
+
+fn assert_pair_is_alone(pa: &PlantParams, pb: &PlantParams) {
+    let alone = fly(&mut plant(pa, 0), &mut plant(pb, 1), false, 110);
+    let paired = fly(&mut plant(pa, 0), &mut plant(pb, 1), true, 110);
+    assert_eq!(paired, alone);
+}
+
+/// The realistic plant with everything on that differs per env in a randomised batch: mass,
+/// drag, latency, wind and gusts, noise, the A and B terms.
+fn busy(k: f64) -> PlantParams {
+    let mut p = PlantParams::realistic();
+    p.scale_mass(1.0 + 0.15 * k);
+    p.drag = p.drag.map(|d| d * (1.0 + 0.3 * k));
+    p.latency = 0.01 + 0.01 * k;
+    p.wind.mean = [1.0 + k, -0.5, 0.0];
+    p.wind.gust_std = [0.5, 0.3 + 0.1 * k, 0.2];
+    p.wind.gust_time_constant = 0.5;
+    p.noise.position = 0.001;
+    p.noise.rate = 0.01;
+    p
+}
+
+#[test]
+fn a_pair_of_different_realistic_plants_steps_as_each_alone() {
+    assert_pair_is_alone(&PlantParams::realistic(), &busy(1.0));
+    assert_pair_is_alone(&busy(0.0), &busy(1.0));
+    // With the motion-capture samples (effect (g)), which read the state every physics step.
+    assert_pair_is_alone(&PlantParams::paper(), &PlantParams::paper());
+}
+
+#[test]
+fn the_a_and_b_torque_terms_pair_too() {
+    let mut a = busy(0.0);
+    a.torque_drag_a = [0.01, 0.02, 0.0];
+    a.torque_drag_b = [0.001, 0.001, 0.002];
+    let mut b = busy(1.0);
+    b.torque_drag_a = [0.02, 0.01, 0.0];
+    b.torque_drag_b = [0.002, 0.0, 0.001];
+    assert_pair_is_alone(&a, &b);
+    // One with them and one without cannot share a kernel: stepped one by one.
+    assert_pair_is_alone(&a, &busy(1.0));
+}
+
+#[test]
+fn plants_that_cannot_pair_step_one_by_one() {
+    // The ideal plant's rate loop acts inside the stages; the paper preset's loop runs at
+    // 4 kHz, so its physics steps are not the realistic plant's.
+    assert_pair_is_alone(&PlantParams::ideal(), &PlantParams::realistic());
+    assert_pair_is_alone(&PlantParams::ideal(), &PlantParams::ideal());
+    assert_pair_is_alone(&PlantParams::paper(), &PlantParams::realistic());
+}
