@@ -260,8 +260,32 @@ impl Plant {
         }
         let n = physics_steps(duration, a.params.rate_loop.rate_hz) as usize;
         let dt = duration / n as f64;
-        for _ in 0..n {
-            Plant::physics_step_pair(a, b, dt);
+        // The bodies stay in lanes from step to step. What reads a plant's own state gets it
+        // back: its rate loop the rates, every step; the motion-capture samples (effect (g))
+        // all of it, every step; everyone else, at the end.
+        let whole = a.sampled.is_some() || b.sampled.is_some();
+        let mut x = Body::pair(&Body::of(&a.state), &Body::of(&b.state));
+        let mut p = V3::pair(V3::of(&a.state.p), V3::of(&b.state.p));
+        let mut u = Inputs::pair(&a.inputs(), &b.inputs());
+        for k in 0..n {
+            let (cmd_a, cmd_b) = (a.latency.active(a.t), b.latency.active(b.t));
+            a.active_cmd = cmd_a;
+            b.active_cmd = cmd_b;
+            u.wind = V3::pair(V3::of(&a.wind.velocity()), V3::of(&b.wind.velocity()));
+            let (sa, sb) = (a.rotor_stages(&cmd_a, dt), b.rotor_stages(&cmd_b, dt));
+            let stages: [Stage<Pair>; 3] = std::array::from_fn(|i| Stage::pair(&sa[i], &sb[i]));
+            x = rigid_body::step(&mut p, &x, Pair::splat(dt), &u, |i, _| stages[i]);
+            if whole || k + 1 == n {
+                let ((ya, yb), (pa, pb)) = (x.split(), p.split());
+                ya.store(pa, &mut a.state);
+                yb.store(pb, &mut b.state);
+            } else {
+                let (wa, wb) = x.w.split();
+                a.state.w = wa.vec3();
+                b.state.w = wb.vec3();
+            }
+            a.finish_step(dt);
+            b.finish_step(dt);
         }
     }
 
@@ -273,23 +297,6 @@ impl Plant {
             && other.params.actuation == Actuation::Rotors
             && self.params.rate_loop.rate_hz == other.params.rate_loop.rate_hz
             && self.torque_ab().is_some() == other.torque_ab().is_some()
-    }
-
-    fn physics_step_pair(a: &mut Plant, b: &mut Plant, dt: f64) {
-        let (cmd_a, cmd_b) = (a.latency.active(a.t), b.latency.active(b.t));
-        a.active_cmd = cmd_a;
-        b.active_cmd = cmd_b;
-        let u = Inputs::pair(&a.inputs(), &b.inputs());
-        let x0 = Body::pair(&Body::of(&a.state), &Body::of(&b.state));
-        let mut p = V3::pair(V3::of(&a.state.p), V3::of(&b.state.p));
-        let (sa, sb) = (a.rotor_stages(&cmd_a, dt), b.rotor_stages(&cmd_b, dt));
-        let stages: [Stage<Pair>; 3] = std::array::from_fn(|k| Stage::pair(&sa[k], &sb[k]));
-        let x1 = rigid_body::step(&mut p, &x0, Pair::splat(dt), &u, |k, _| stages[k]);
-        let ((ya, yb), (pa, pb)) = (x1.split(), p.split());
-        ya.store(pa, &mut a.state);
-        yb.store(pb, &mut b.state);
-        a.finish_step(dt);
-        b.finish_step(dt);
     }
 
     /// The A and B torque terms of P (4), `None` when both are zero (every shipped plant).
