@@ -1,5 +1,6 @@
-//! N environments stepped together, in parallel (rayon) when N is large, writing into flat
-//! buffers that a wire codec can send as they are.
+//! N environments stepped together, two by two (their plants share one SIMD kernel,
+//! `Plant::advance_pair`) and in parallel (rayon) when N is large, writing into flat buffers
+//! that a wire codec can send as they are.
 
 use std::sync::Arc;
 
