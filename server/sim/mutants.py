@@ -248,7 +248,8 @@ MUTANTS = [
            "let x2 = x0.add_scaled(&k1, T::splat(0.0));", "RK4: second stage at the step's start"),
     # Two plants in one lane pair (`Plant::advance_pair`, `batch::step_pair`): each must end
     # where it ends alone.
-    Mutant("pair-wind-lane", RB, "wind: V3::pair(a.wind, b.wind),", "wind: V3::pair(a.wind, a.wind),",
+    Mutant("pair-wind-lane", PLANT, "u.wind = V3::pair(V3::of(&a.wind.velocity()), V3::of(&b.wind.velocity()));",
+           "u.wind = V3::pair(V3::of(&a.wind.velocity()), V3::of(&a.wind.velocity()));",
            "paired plants: both lanes fly in the first plant's wind"),
     Mutant("pair-rates-stale", PLANT, "a.state.w = wa.vec3();", "",
            "paired plants: the first plant's rate loop reads the rates of the period's start"),

@@ -271,6 +271,7 @@ impl Plant {
             let (cmd_a, cmd_b) = (a.latency.active(a.t), b.latency.active(b.t));
             a.active_cmd = cmd_a;
             b.active_cmd = cmd_b;
+            // The wind moves every physics step (gusts).
             u.wind = V3::pair(V3::of(&a.wind.velocity()), V3::of(&b.wind.velocity()));
             let (sa, sb) = (a.rotor_stages(&cmd_a, dt), b.rotor_stages(&cmd_b, dt));
             let stages: [Stage<Pair>; 3] = std::array::from_fn(|i| Stage::pair(&sa[i], &sb[i]));
