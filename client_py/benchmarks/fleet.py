@@ -71,7 +71,7 @@ from typing import IO, Any
 
 import numpy as np
 import numpy.typing as npt
-from throughput import cpu_seconds, free_port, machine
+from throughput import bounded_loop, cpu_seconds, free_port, machine
 
 import quadzen
 from quadzen import _wire
@@ -486,20 +486,6 @@ MODES: list[tuple[str, Body]] = [
     ("`step`, then the policy", body_step_policy),
     ("`step_async`, the policy, `step_wait` (overlap)", body_async_policy),
 ]
-
-
-def bounded_loop(fn: Callable[[], object], *, max_calls: int, seconds: float) -> tuple[int, float]:
-    """Calls ``fn`` until ``max_calls`` or ``seconds`` have passed: (calls, elapsed s)."""
-    clock = time.perf_counter
-    t0 = clock()
-    end = t0 + seconds
-    calls = 0
-    while calls < max_calls:
-        fn()
-        calls += 1
-        if clock() > end:
-            break
-    return calls, clock() - t0
 
 
 def measure_rate(

@@ -56,7 +56,16 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from throughput import SERVER, SERVER_ID, connect_when_up, cpu_seconds, free_port, machine, process
+from throughput import (
+    SERVER,
+    SERVER_ID,
+    bounded_loop,
+    connect_when_up,
+    cpu_seconds,
+    free_port,
+    machine,
+    process,
+)
 
 from quadzen.vector import TrackVectorEnv
 
@@ -112,18 +121,9 @@ def measure(
     cores it kept busy (this process, plus the server when ``server_pid`` is given)."""
     for _ in range(max(3, 100 // n)):
         step()
-    clock = time.perf_counter
     c0 = time.process_time()
     s0 = cpu_seconds(server_pid) if server_pid is not None else 0.0
-    t0 = clock()
-    end = t0 + seconds
-    calls = 0
-    while calls < max_calls:
-        step()
-        calls += 1
-        if clock() > end:
-            break
-    wall = clock() - t0
+    calls, wall = bounded_loop(step, max_calls=max_calls, seconds=seconds)
     cpu = time.process_time() - c0
     if server_pid is not None:
         cpu += cpu_seconds(server_pid) - s0

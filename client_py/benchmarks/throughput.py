@@ -141,10 +141,8 @@ def time_calls(fn: Callable[[], object], *, warmup: int, max_calls: int, seconds
     return Latency(samples)
 
 
-def throughput(fn: Callable[[], object], n: int, *, warmup: int, max_calls: int, seconds: float) -> float:
-    """Env-steps per second of ``fn`` stepping ``n`` envs, over a bounded loop."""
-    for _ in range(warmup):
-        fn()
+def bounded_loop(fn: Callable[[], object], *, max_calls: int, seconds: float) -> tuple[int, float]:
+    """Calls ``fn`` until ``max_calls`` or ``seconds`` have passed: (calls, elapsed s)."""
     clock = time.perf_counter
     t0 = clock()
     end = t0 + seconds
@@ -154,7 +152,15 @@ def throughput(fn: Callable[[], object], n: int, *, warmup: int, max_calls: int,
         calls += 1
         if clock() > end:
             break
-    return calls * n / (clock() - t0)
+    return calls, clock() - t0
+
+
+def throughput(fn: Callable[[], object], n: int, *, warmup: int, max_calls: int, seconds: float) -> float:
+    """Env-steps per second of ``fn`` stepping ``n`` envs, over a bounded loop."""
+    for _ in range(warmup):
+        fn()
+    calls, elapsed = bounded_loop(fn, max_calls=max_calls, seconds=seconds)
+    return calls * n / elapsed
 
 
 # ---- (a) the floor: raw Zenoh to the Rust echo --------------------------------------------
