@@ -4,7 +4,7 @@
 
 use quadzen_sim::control::RateCommand;
 use quadzen_sim::frames::Vec3;
-use quadzen_sim::plant::{Plant, PlantParams, State};
+use quadzen_sim::plant::{DragModel, Plant, PlantParams, State};
 
 const CONTROL_DT: f64 = 1.0 / 55.0;
 
@@ -97,4 +97,62 @@ fn plants_that_cannot_pair_step_one_by_one() {
     assert_pair_is_alone(&PlantParams::ideal(), &PlantParams::realistic());
     assert_pair_is_alone(&PlantParams::ideal(), &PlantParams::ideal());
     assert_pair_is_alone(&PlantParams::paper(), &PlantParams::realistic());
+}
+
+/// Changes of kind to the realistic plant's actuation chain: motors without lag, no
+/// gyroscopic torque, constant drag.
+const KINDS: [fn(&mut PlantParams); 3] =
+    [|p| p.motor_lag = false, |p| p.gyroscopic = false, |p| p.drag_model = DragModel::Constant];
+
+#[test]
+fn the_actuation_chains_pair_whatever_their_numbers() {
+    // Thrust error (effect (h)), the on-board mass, the rate-loop gains, the rotor limits and
+    // the motors' time constant differ per lane.
+    let mut a = busy(0.0);
+    a.thrust_error = 0.035;
+    a.rate_loop.kp = [25.0, 35.0, 8.0];
+    a.vehicle.motor_time_constant *= 1.5;
+    let mut b = busy(1.0);
+    b.thrust_error = -0.02;
+    b.vehicle.thrust_to_weight *= 0.8;
+    b.vehicle.rotor_thrust_min = 0.2;
+    assert_pair_is_alone(&a, &b);
+    let fly_with_model_mass = |paired: bool| {
+        let (mut pa, mut pb) = (plant(&a, 0), plant(&b, 1));
+        pb.set_model_mass(1.1 * b.vehicle.mass);
+        fly(&mut pa, &mut pb, paired, 110)
+    };
+    assert_eq!(fly_with_model_mass(true), fly_with_model_mass(false));
+    // Both without motor lag, or without the gyroscopic torque, or with constant drag.
+    for change in KINDS {
+        let (mut a, mut b) = (a.clone(), b.clone());
+        change(&mut a);
+        change(&mut b);
+        assert_pair_is_alone(&a, &b);
+    }
+}
+
+#[test]
+fn actuation_chains_of_different_kinds_step_one_by_one_under_a_paired_body() {
+    for change in KINDS {
+        let mut b = busy(1.0);
+        change(&mut b);
+        assert_pair_is_alone(&busy(0.0), &b);
+        assert_pair_is_alone(&b, &busy(0.0));
+    }
+}
+
+/// One plant reset between two advances while the other flies on: its rate loop's first
+/// tick takes w' from the command, so the chains join a step late, bit for bit as alone.
+#[test]
+fn a_plant_reset_out_of_phase_pairs_again() {
+    let (pa, pb) = (busy(0.0), busy(1.0));
+    let run = |paired: bool| {
+        let (mut a, mut b) = (plant(&pa, 0), plant(&pb, 1));
+        fly(&mut a, &mut b, paired, 30);
+        let s = State::at_rest(Vec3::new(0.0, 0.5, 1.5), pb.vehicle.mass * 9.81 / 4.0);
+        b.reset(s, b.time(), RateCommand { c_cmd: 9.81, ..RateCommand::default() }, 99);
+        fly(&mut a, &mut b, paired, 30)
+    };
+    assert_eq!(run(true), run(false));
 }

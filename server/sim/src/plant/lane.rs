@@ -21,6 +21,8 @@ pub(crate) trait Lane:
     /// `x` in every lane.
     fn splat(x: f64) -> Self;
     fn sqrt(self) -> Self;
+    /// The larger of the two, `o` where `self` is NaN (as `f64::max` with a number `o`).
+    fn max(self, o: Self) -> Self;
 }
 
 impl Lane for f64 {
@@ -32,6 +34,11 @@ impl Lane for f64 {
     #[inline(always)]
     fn sqrt(self) -> Self {
         f64::sqrt(self)
+    }
+
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        f64::max(self, o)
     }
 }
 
@@ -45,6 +52,24 @@ impl Lane for Pair {
     fn sqrt(self) -> Self {
         Pair::sqrt(self)
     }
+
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Pair::max(self, o)
+    }
+}
+
+/// Lane 0 from `a`, lane 1 from `b`, element by element.
+#[inline(always)]
+pub(crate) fn pair4(a: &[f64; 4], b: &[f64; 4]) -> [Pair; 4] {
+    std::array::from_fn(|i| Pair::new([a[i], b[i]]))
+}
+
+/// Lane 0 and lane 1 of each element.
+#[inline(always)]
+pub(crate) fn split4(x: &[Pair; 4]) -> ([f64; 4], [f64; 4]) {
+    let x = x.map(Pair::to_array);
+    (x.map(|l| l[0]), x.map(|l| l[1]))
 }
 
 /// A 3-vector of lanes, with nalgebra's order of operations where it has one.
@@ -75,6 +100,12 @@ impl<T: Lane> V3<T> {
     #[inline(always)]
     pub fn scale(self, h: T) -> Self {
         Self::new(h * self.x, h * self.y, h * self.z)
+    }
+
+    /// `self / h`, as nalgebra divides a vector by a scalar.
+    #[inline(always)]
+    pub fn unscale(self, h: T) -> Self {
+        Self::new(self.x / h, self.y / h, self.z / h)
     }
 
     #[inline(always)]
@@ -137,6 +168,7 @@ mod tests {
         assert_eq!(la.cross(lb).vec3(), a.cross(&b));
         assert_eq!(la.dot(lb), a.dot(&b));
         assert_eq!(la.scale(0.7).vec3(), 0.7 * a);
+        assert_eq!(la.unscale(0.7).vec3(), a / 0.7);
         assert_eq!(la.component_div(lb).vec3(), a.component_div(&b));
         for signs in [[-0.0, -0.0, -0.0], [-0.0, 0.0, 0.0]] {
             let z = Vec3::from(signs);

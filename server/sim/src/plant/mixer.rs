@@ -7,6 +7,7 @@
 //! 3 front-right (+l_x, -l_y). Rotor i adds the yaw torque `SPIN[i] * kappa * f_i`.
 
 use crate::frames::Vec3;
+use crate::plant::lane::{Lane, Pair, V3, pair4, split4};
 use crate::vehicle::VehicleParams;
 
 /// Sign of each rotor's yaw reaction torque per unit thrust.
@@ -22,11 +23,40 @@ pub struct Mixer {
     kappa: f64,
     f_min: f64,
     f_max: f64,
-    /// The allocation's column magnitudes 1 / (4 l_y), 1 / (4 l_x), 1 / (4 kappa): each rotor's
-    /// entry is one of them times its sign, which is the same number as dividing the sign.
-    roll_gain: f64,
-    pitch_gain: f64,
-    yaw_gain: f64,
+    gains: Allocation<f64>,
+}
+
+/// The allocation's column magnitudes 1 / (4 l_y), 1 / (4 l_x), 1 / (4 kappa): each rotor's
+/// entry is one of them times its sign, which is the same number as dividing the sign. In
+/// lanes (`lane`): one mixer's or two.
+#[derive(Debug, Clone, Copy)]
+struct Allocation<T> {
+    roll: T,
+    pitch: T,
+    yaw: T,
+}
+
+impl<T: Lane> Allocation<T> {
+    /// Each rotor's share of the roll and pitch torques.
+    #[inline(always)]
+    fn roll_pitch(&self, tau: &V3<T>) -> [T; 4] {
+        std::array::from_fn(|i| T::splat(SIGN_Y[i]) * self.roll * tau.x + T::splat(-SIGN_X[i]) * self.pitch * tau.y)
+    }
+
+    /// The allocation's yaw entry of rotor `i`.
+    #[inline(always)]
+    fn yaw(&self, i: usize) -> T {
+        T::splat(SPIN[i]) * self.yaw
+    }
+
+    /// The roll and pitch shares, the collective's share and the rotor thrusts of an
+    /// allocation that touches no limit: its last line, evaluated directly.
+    #[inline(always)]
+    fn unsaturated(&self, thrust: T, tau: &V3<T>) -> ([T; 4], T, [T; 4]) {
+        let rp = self.roll_pitch(tau);
+        let base = thrust / T::splat(4.0);
+        (rp, base, std::array::from_fn(|i| base + rp[i] + self.yaw(i) * tau.z))
+    }
 }
 
 impl Mixer {
@@ -38,9 +68,11 @@ impl Mixer {
             kappa: vehicle.yaw_moment_ratio,
             f_min: vehicle.rotor_thrust_min,
             f_max: vehicle.rotor_thrust_max(),
-            roll_gain: 1.0 / (4.0 * vehicle.arm_y),
-            pitch_gain: 1.0 / (4.0 * vehicle.arm_x),
-            yaw_gain: 1.0 / (4.0 * vehicle.yaw_moment_ratio),
+            gains: Allocation {
+                roll: 1.0 / (4.0 * vehicle.arm_y),
+                pitch: 1.0 / (4.0 * vehicle.arm_x),
+                yaw: 1.0 / (4.0 * vehicle.yaw_moment_ratio),
+            },
         }
     }
 
@@ -62,34 +94,35 @@ impl Mixer {
     /// Without saturation, `unmix(mix(T, tau)) == (T, tau)`.
     #[inline]
     pub fn mix(&self, thrust: f64, tau: &Vec3) -> [f64; 4] {
-        // Away from the limits no step of the allocation below changes anything, and the
-        // rotor thrusts are its last line evaluated directly: the same operations on the same
-        // numbers, so bit for bit the same result. The margin (far above rounding, far below
-        // anything physical) keeps the yaw bounds, which are computed with rounding, from
-        // deciding a case that is this close.
-        let rp = self.roll_pitch(tau);
-        let (lo, hi) = min_max(&rp);
-        let base = thrust / 4.0;
-        let margin = 1e-9 * (self.f_max - self.f_min);
-        if hi - lo <= self.f_max - self.f_min && base >= self.f_min - lo && base <= self.f_max - hi {
-            let f: [f64; 4] = std::array::from_fn(|i| base + rp[i] + self.yaw(i) * tau.z);
-            if f.iter().all(|fi| *fi > self.f_min + margin && *fi < self.f_max - margin) {
-                return f;
-            }
-        }
-        self.mix_saturating(thrust, tau)
+        let (rp, base, f) = self.gains.unsaturated(thrust, &V3::of(tau));
+        if self.is_unsaturated(&rp, base, &f) { f } else { self.mix_saturating(thrust, tau) }
     }
 
-    /// Each rotor's share of the roll and pitch torques.
+    /// Whether the allocation below would change nothing of `Allocation::unsaturated`'s
+    /// result, so that its thrusts are bit for bit the full allocation's: the same operations
+    /// on the same numbers. The margin (far above rounding, far below anything physical) keeps
+    /// the yaw bounds, which are computed with rounding, from deciding a case that is this
+    /// close.
     #[inline]
+    fn is_unsaturated(&self, rp: &[f64; 4], base: f64, f: &[f64; 4]) -> bool {
+        let (lo, hi) = min_max(rp);
+        let margin = self.margin();
+        hi - lo <= self.f_max - self.f_min
+            && base >= self.f_min - lo
+            && base <= self.f_max - hi
+            && f.iter().all(|fi| *fi > self.f_min + margin && *fi < self.f_max - margin)
+    }
+
+    fn margin(&self) -> f64 {
+        1e-9 * (self.f_max - self.f_min)
+    }
+
     fn roll_pitch(&self, tau: &Vec3) -> [f64; 4] {
-        std::array::from_fn(|i| SIGN_Y[i] * self.roll_gain * tau.x + -SIGN_X[i] * self.pitch_gain * tau.y)
+        self.gains.roll_pitch(&V3::of(tau))
     }
 
-    /// The allocation's yaw entry of rotor `i`.
-    #[inline]
     fn yaw(&self, i: usize) -> f64 {
-        SPIN[i] * self.yaw_gain
+        self.gains.yaw(i)
     }
 
     /// `mix` in every case, limits included.
@@ -131,6 +164,59 @@ impl Mixer {
 
 fn min_max(x: &[f64; 4]) -> (f64, f64) {
     x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)))
+}
+
+/// Two mixers in lanes: `Mixer::mix` of both at once, bit for bit.
+#[derive(Debug, Clone)]
+pub(crate) struct MixerPair {
+    gains: Allocation<Pair>,
+    f_min: Pair,
+    f_max: Pair,
+    span: Pair,
+    /// `f_min + margin` and `f_max - margin` (`Mixer::is_unsaturated`).
+    inner: (Pair, Pair),
+}
+
+impl MixerPair {
+    /// Lane 0 `a`, lane 1 `b`.
+    pub fn new(a: &Mixer, b: &Mixer) -> Self {
+        let lanes = |f: fn(&Mixer) -> f64| Pair::new([f(a), f(b)]);
+        Self {
+            gains: Allocation {
+                roll: lanes(|m| m.gains.roll),
+                pitch: lanes(|m| m.gains.pitch),
+                yaw: lanes(|m| m.gains.yaw),
+            },
+            f_min: lanes(|m| m.f_min),
+            f_max: lanes(|m| m.f_max),
+            span: lanes(|m| m.f_max - m.f_min),
+            inner: (lanes(|m| m.f_min + m.margin()), lanes(|m| m.f_max - m.margin())),
+        }
+    }
+
+    /// `a.mix` in lane 0 and `b.mix` in lane 1. The test of `Mixer::is_unsaturated` runs in
+    /// lanes; a lane that fails it takes its own mixer's full allocation.
+    #[inline]
+    pub fn mix(&self, a: &Mixer, b: &Mixer, thrust: Pair, tau: &V3<Pair>) -> [Pair; 4] {
+        let (rp, base, f) = self.gains.unsaturated(thrust, tau);
+        // NaN aside, min and max of the same four numbers; a NaN makes a thrust NaN, which fails.
+        let lo = rp[0].fast_min(rp[1]).fast_min(rp[2]).fast_min(rp[3]);
+        let hi = rp[0].fast_max(rp[1]).fast_max(rp[2]).fast_max(rp[3]);
+        let (inner_lo, inner_hi) = self.inner;
+        let fits = f.iter().fold(
+            (hi - lo).simd_le(self.span) & base.simd_ge(self.f_min - lo) & base.simd_le(self.f_max - hi),
+            |ok, fi| ok & fi.simd_gt(inner_lo) & fi.simd_lt(inner_hi),
+        );
+        if fits.all() {
+            return f;
+        }
+        let fits = fits.to_bitmask();
+        let (fa, fb) = split4(&f);
+        let ([ta, tb], (tau_a, tau_b)) = (thrust.to_array(), tau.split());
+        let fa = if fits & 1 != 0 { fa } else { a.mix(ta, &tau_a.vec3()) };
+        let fb = if fits & 2 != 0 { fb } else { b.mix(tb, &tau_b.vec3()) };
+        pair4(&fa, &fb)
+    }
 }
 
 #[cfg(test)]

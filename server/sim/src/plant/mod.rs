@@ -10,6 +10,7 @@ mod latency;
 mod mixer;
 mod motors;
 mod noise;
+mod pair;
 mod params;
 mod rate_loop;
 mod rigid_body;
@@ -29,7 +30,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::control::{Estimate, RateCommand};
 use crate::frames::{GRAVITY, Vec3};
-use lane::{Pair, V3};
+use lane::V3;
 use latency::Latency;
 pub(crate) use latency::queue_bytes as latency_queue_bytes;
 use motors::{Motors, RotorForces, RotorModel};
@@ -203,7 +204,7 @@ impl Plant {
     /// thrust and the torque `J w' + w x J w` (A, B and tau_g neglected).
     pub fn trimmed_rotors(&self, w: &Vec3, cmd: &RateCommand) -> [f64; 4] {
         let tau = self.inertia.component_mul(&cmd.w_dot_des) + w.cross(&self.inertia.component_mul(w));
-        self.mixer.mix(self.model_mass * cmd.c_cmd, &tau)
+        self.mixer.mix(self.mixer_thrust(cmd), &tau)
     }
 
     /// Sends a command now; it takes effect after the plant's latency.
@@ -249,57 +250,6 @@ impl Plant {
         self.finish_step(dt);
     }
 
-    /// `a.advance(duration)` then `b.advance(duration)`, bit for bit, with both rigid bodies
-    /// stepped in one lane pair when they can be (`pairs_with`): the RK4 of two plants costs
-    /// about 0.6 of two alone.
-    pub fn advance_pair(a: &mut Plant, b: &mut Plant, duration: f64) {
-        if !a.pairs_with(b) {
-            a.advance(duration);
-            b.advance(duration);
-            return;
-        }
-        let n = physics_steps(duration, a.params.rate_loop.rate_hz) as usize;
-        let dt = duration / n as f64;
-        // The bodies stay in lanes from step to step. What reads a plant's own state gets it
-        // back: its rate loop the rates, every step; the motion-capture samples (effect (g))
-        // all of it, every step; everyone else, at the end.
-        let whole = a.sampled.is_some() || b.sampled.is_some();
-        let mut x = Body::pair(&Body::of(&a.state), &Body::of(&b.state));
-        let mut p = V3::pair(V3::of(&a.state.p), V3::of(&b.state.p));
-        let mut u = Inputs::pair(&a.inputs(), &b.inputs());
-        for k in 0..n {
-            let (cmd_a, cmd_b) = (a.latency.active(a.t), b.latency.active(b.t));
-            a.active_cmd = cmd_a;
-            b.active_cmd = cmd_b;
-            // The wind moves every physics step (gusts).
-            u.wind = V3::pair(V3::of(&a.wind.velocity()), V3::of(&b.wind.velocity()));
-            let (sa, sb) = (a.rotor_stages(&cmd_a, dt), b.rotor_stages(&cmd_b, dt));
-            let stages: [Stage<Pair>; 3] = std::array::from_fn(|i| Stage::pair(&sa[i], &sb[i]));
-            x = rigid_body::step(&mut p, &x, Pair::splat(dt), &u, |i, _| stages[i]);
-            if whole || k + 1 == n {
-                let ((ya, yb), (pa, pb)) = (x.split(), p.split());
-                ya.store(pa, &mut a.state);
-                yb.store(pb, &mut b.state);
-            } else {
-                let (wa, wb) = x.w.split();
-                a.state.w = wa.vec3();
-                b.state.w = wb.vec3();
-            }
-            a.finish_step(dt);
-            b.finish_step(dt);
-        }
-    }
-
-    /// Whether `advance_pair` can step the two in lockstep: both with rotors (the ideal
-    /// plant's rate loop acts inside the stages), the same physics steps, and the A and B
-    /// terms present in both or neither.
-    fn pairs_with(&self, other: &Plant) -> bool {
-        self.params.actuation == Actuation::Rotors
-            && other.params.actuation == Actuation::Rotors
-            && self.params.rate_loop.rate_hz == other.params.rate_loop.rate_hz
-            && self.torque_ab().is_some() == other.torque_ab().is_some()
-    }
-
     /// The A and B torque terms of P (4), `None` when both are zero (every shipped plant).
     fn torque_ab(&self) -> Option<(V3<f64>, V3<f64>)> {
         let zero = self.torque_a == Vec3::zeros() && self.torque_b == Vec3::zeros();
@@ -320,21 +270,32 @@ impl Plant {
     /// the rotor thrusts at the step's end.
     fn rotor_stages(&mut self, cmd: &RateCommand, dt: f64) -> [RotorForces; 3] {
         let tau = self.rate_loop.torque(cmd, &self.state.w, &self.inertia, dt);
-        self.rotor_cmd = self.mixer.mix(self.model_mass * cmd.c_cmd, &tau);
-        // Effect (h): the rotors give (1 + e) times the thrust asked for.
-        let f_cmd = self.rotor_cmd.map(|f| f * (1.0 + self.params.thrust_error));
-        let forces = if self.motors.lag() {
-            let f0 = self.state.rotor_thrust;
-            let (f_half, f_end) = self.motors.response(&f0, &f_cmd, dt);
-            let start = self.forces_now.unwrap_or_else(|| self.rotor_model.forces(&f0));
-            self.state.rotor_thrust = f_end;
-            [start, self.rotor_model.forces(&f_half), self.rotor_model.forces(&f_end)]
-        } else {
-            self.state.rotor_thrust = f_cmd;
-            [self.rotor_model.forces(&f_cmd); 3]
-        };
+        self.rotor_cmd = self.mixer.mix(self.mixer_thrust(cmd), &tau);
+        let f_cmd = self.rotor_cmd.map(|f| f * self.thrust_gain());
+        let decay = self.motors.lag().then(|| self.motors.decay(dt));
+        let (model, now) = (&self.rotor_model, self.forces_now);
+        let forces = motors::stages(
+            model,
+            decay,
+            &mut self.state.rotor_thrust,
+            |f0| now.unwrap_or_else(|| model.forces(f0)),
+            &f_cmd,
+        );
         self.forces_now = Some(forces[2]);
         forces
+    }
+
+    /// The collective thrust the mixer is asked for, N: the on-board mapping of c_cmd with
+    /// the mass it believes (`set_model_mass`).
+    #[inline]
+    fn mixer_thrust(&self, cmd: &RateCommand) -> f64 {
+        self.model_mass * cmd.c_cmd
+    }
+
+    /// Effect (h): the rotors give (1 + e) times the thrust the mixer asks for.
+    #[inline]
+    fn thrust_gain(&self) -> f64 {
+        1.0 + self.params.thrust_error
     }
 
     /// What follows the rigid body's step: the wind, the clock, the motion-capture samples.

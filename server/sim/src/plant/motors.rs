@@ -8,7 +8,7 @@
 //! step instead of four, the one at s = 0 being the last step's at s = dt.
 
 use crate::frames::{GRAVITY, Vec3};
-use crate::plant::lane::V3;
+use crate::plant::lane::{Lane, Pair, V3};
 use crate::plant::mixer::{SIGN_X, SIGN_Y, SPIN};
 use crate::plant::rigid_body::{Stage, rotor_speed_drag_scale};
 use crate::plant::{DragModel, PlantParams};
@@ -35,34 +35,59 @@ impl Motors {
         self.tau > 0.0
     }
 
-    /// The thrusts at the middle and the end of a step of `dt` from `f0` under `f_cmd`.
-    /// The decay factors are cached: `Plant::advance` takes equal steps.
+    /// exp(-dt / (2 tau_m)) and exp(-dt / tau_m), cached: `Plant::advance` takes equal steps.
     #[inline]
-    pub fn response(&mut self, f0: &[f64; 4], f_cmd: &[f64; 4], dt: f64) -> ([f64; 4], [f64; 4]) {
+    pub fn decay(&mut self, dt: f64) -> (f64, f64) {
         if dt != self.dt {
             self.dt = dt;
             self.decay = ((-0.5 * dt / self.tau).exp(), (-dt / self.tau).exp());
         }
-        let (half, full) = self.decay;
-        let at = |e: f64| std::array::from_fn(|i| f_cmd[i] + (f0[i] - f_cmd[i]) * e);
-        (at(half), at(full))
+        self.decay
+    }
+}
+
+/// What the rotors exert at the start, the middle and the end of a physics step (the RK4
+/// stages' times) under the held command `f_cmd`, from the thrusts `thrust`, which it leaves
+/// at the step's end. With motor lag, `decay` is `Motors::decay` and `start` gives the
+/// forces of the thrusts at the start; without it, the thrusts are `f_cmd` throughout.
+#[inline(always)]
+pub(crate) fn stages<T: Lane>(
+    model: &RotorModel<T>,
+    decay: Option<(T, T)>,
+    thrust: &mut [T; 4],
+    start: impl FnOnce(&[T; 4]) -> Stage<T>,
+    f_cmd: &[T; 4],
+) -> [Stage<T>; 3] {
+    match decay {
+        Some((half, full)) => {
+            let f0 = *thrust;
+            let at = |e: T| std::array::from_fn(|i| f_cmd[i] + (f0[i] - f_cmd[i]) * e);
+            let (f_half, f_end) = (at(half), at(full));
+            *thrust = f_end;
+            [start(&f0), model.forces(&f_half), model.forces(&f_end)]
+        }
+        None => {
+            *thrust = *f_cmd;
+            [model.forces(f_cmd); 3]
+        }
     }
 }
 
 /// What the rotors exert at one instant: their share of P (2) and P (4).
 pub(crate) type RotorForces = Stage<f64>;
 
-/// The constants that turn four rotor thrusts into `RotorForces`.
+/// The constants that turn four rotor thrusts into `RotorForces`, in lanes (`lane`): one
+/// plant's or two.
 #[derive(Debug, Clone)]
-pub(crate) struct RotorModel {
-    mass: f64,
-    arm: (f64, f64),
-    kappa: f64,
-    drag: Vec3,
+pub(crate) struct RotorModel<T = f64> {
+    mass: T,
+    arm: (T, T),
+    kappa: T,
+    drag: V3<T>,
     drag_model: DragModel,
-    sqrt_f_hover: f64,
+    sqrt_f_hover: T,
     /// J_r / sqrt(k_f): angular momentum per sqrt(N) of thrust, `None` without tau_g.
-    gyro: Option<f64>,
+    gyro: Option<T>,
 }
 
 impl RotorModel {
@@ -72,39 +97,65 @@ impl RotorModel {
             mass: v.mass,
             arm: (v.arm_x, v.arm_y),
             kappa: v.yaw_moment_ratio,
-            drag: Vec3::from(params.drag),
+            drag: V3::of(&Vec3::from(params.drag)),
             drag_model: params.drag_model,
             sqrt_f_hover: (v.mass * GRAVITY / 4.0).sqrt(),
             gyro: params.gyroscopic.then(|| v.rotor_inertia / v.thrust_coefficient.sqrt()),
         }
     }
+}
 
+impl RotorModel<Pair> {
+    /// Lane 0 `a`'s, lane 1 `b`'s; `None` unless both have the same drag model and both or
+    /// neither the gyroscopic torque.
+    pub fn pair(a: &RotorModel, b: &RotorModel) -> Option<Self> {
+        let gyro = match (a.gyro, b.gyro) {
+            (Some(ka), Some(kb)) => Some(Pair::new([ka, kb])),
+            (None, None) => None,
+            _ => return None,
+        };
+        let lanes = |x: f64, y: f64| Pair::new([x, y]);
+        (a.drag_model == b.drag_model).then(|| Self {
+            mass: lanes(a.mass, b.mass),
+            arm: (lanes(a.arm.0, b.arm.0), lanes(a.arm.1, b.arm.1)),
+            kappa: lanes(a.kappa, b.kappa),
+            drag: V3::pair(a.drag, b.drag),
+            drag_model: a.drag_model,
+            sqrt_f_hover: lanes(a.sqrt_f_hover, b.sqrt_f_hover),
+            gyro,
+        })
+    }
+}
+
+impl<T: Lane> RotorModel<T> {
     /// The forces of rotor thrusts `f` (N, in `Mixer`'s rotor order).
-    #[inline]
-    pub fn forces(&self, f: &[f64; 4]) -> RotorForces {
+    #[inline(always)]
+    pub fn forces(&self, f: &[T; 4]) -> Stage<T> {
         let (lx, ly) = self.arm;
-        let f = f.map(|fi| fi.max(0.0));
-        let mut total = 0.0;
-        let mut tau = Vec3::zeros();
+        let zero = T::splat(0.0);
+        let f = f.map(|fi| fi.max(zero));
+        let (mut total, mut tau) = (zero, V3::new(zero, zero, zero));
         for i in 0..4 {
-            total += f[i];
-            tau.x += SIGN_Y[i] * f[i];
-            tau.y -= SIGN_X[i] * f[i];
-            tau.z += SPIN[i] * f[i];
+            total = total + f[i];
+            tau.x = tau.x + T::splat(SIGN_Y[i]) * f[i];
+            tau.y = tau.y - T::splat(SIGN_X[i]) * f[i];
+            tau.z = tau.z + T::splat(SPIN[i]) * f[i];
         }
-        let tau = Vec3::new(ly * tau.x, lx * tau.y, self.kappa * tau.z);
+        let tau = V3::new(ly * tau.x, lx * tau.y, self.kappa * tau.z);
         // sqrt(f_i), proportional to the rotor speed Omega_i = sqrt(f_i / k_f), serves drag and gyro.
-        let omega = f.map(f64::sqrt);
+        let omega = f.map(T::sqrt);
         let drag = match self.drag_model {
             DragModel::Constant => self.drag,
-            DragModel::RotorSpeed => rotor_speed_drag_scale(omega.iter().sum(), self.sqrt_f_hover) * self.drag,
+            DragModel::RotorSpeed => {
+                self.drag.scale(rotor_speed_drag_scale(omega[0] + omega[1] + omega[2] + omega[3], self.sqrt_f_hover))
+            }
         };
-        let spin: f64 = (0..4).map(|i| -SPIN[i] * omega[i]).sum();
-        RotorForces {
+        let spin = |i: usize| T::splat(-SPIN[i]) * omega[i];
+        Stage {
             c: total / self.mass,
-            tau: V3::of(&tau),
-            drag: V3::of(&drag),
-            h_z: self.gyro.map_or(0.0, |k| k * spin),
+            tau,
+            drag,
+            h_z: self.gyro.map_or(zero, |k| k * (spin(0) + spin(1) + spin(2) + spin(3))),
         }
     }
 }

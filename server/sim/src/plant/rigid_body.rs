@@ -120,6 +120,13 @@ impl Stage<Pair> {
             h_z: Pair::new([a.h_z, b.h_z]),
         }
     }
+
+    /// Lane 0 and lane 1.
+    pub fn split(&self) -> (Stage<f64>, Stage<f64>) {
+        let ([ca, cb], [ha, hb]) = (self.c.to_array(), self.h_z.to_array());
+        let ((ta, tb), (da, db)) = (self.tau.split(), self.drag.split());
+        (Stage { c: ca, tau: ta, drag: da, h_z: ha }, Stage { c: cb, tau: tb, drag: db, h_z: hb })
+    }
 }
 
 impl Body<f64> {
@@ -182,9 +189,9 @@ pub(crate) fn step<T: Lane>(
 
 /// The factor on D of `DragModel::RotorSpeed`: the mean of Omega_i / Omega_hover over the
 /// rotors, from the sum of sqrt(f_i) (rotor speed is proportional to sqrt(thrust)).
-#[inline]
-pub(crate) fn rotor_speed_drag_scale(sqrt_thrust_sum: f64, sqrt_f_hover: f64) -> f64 {
-    sqrt_thrust_sum / (4.0 * sqrt_f_hover)
+#[inline(always)]
+pub(crate) fn rotor_speed_drag_scale<T: Lane>(sqrt_thrust_sum: T, sqrt_f_hover: T) -> T {
+    sqrt_thrust_sum / (T::splat(4.0) * sqrt_f_hover)
 }
 
 /// The rotor-drag acceleration -R D R^T v_air of P (2), with D scaled by `scale`.
