@@ -69,9 +69,22 @@ impl Circle {
     #[inline]
     pub(crate) fn jet(&self, theta: f64) -> Jet {
         let (s, c) = theta.sin_cos();
-        let radial = (self.u * c + self.w * s) * self.radius;
+        let radial = self.radial(s, c);
         let tangent = (self.w * c - self.u * s) * self.radius;
         Jet([self.center + radial, tangent, -radial, -tangent, radial])
+    }
+
+    /// The point alone: `jet(theta).0[0]` bit for bit.
+    #[inline]
+    pub(crate) fn point(&self, theta: f64) -> Vec3 {
+        let (s, c) = theta.sin_cos();
+        self.center + self.radial(s, c)
+    }
+
+    /// `r (cos(theta) u + sin(theta) w)` from `sin(theta)` and `cos(theta)`.
+    #[inline]
+    fn radial(&self, s: f64, c: f64) -> Vec3 {
+        (self.u * c + self.w * s) * self.radius
     }
 }
 

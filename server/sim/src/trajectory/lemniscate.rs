@@ -40,12 +40,25 @@ impl Lemniscate {
         // x = a cos(phi): derivatives cycle -sin, -cos, sin, cos.
         // y = (a/2) sin(2 phi): each derivative brings a factor 2 and a quarter turn.
         Jet([
-            self.center + Vec3::new(a * c1, 0.5 * a * s2, 0.0),
+            self.at(c1, s2),
             Vec3::new(-a * s1, a * c2, 0.0),
             Vec3::new(-a * c1, -2.0 * a * s2, 0.0),
             Vec3::new(a * s1, -4.0 * a * c2, 0.0),
             Vec3::new(a * c1, 8.0 * a * s2, 0.0),
         ])
+    }
+
+    /// The point alone: `jet(phi).0[0]` bit for bit.
+    #[inline]
+    pub(crate) fn point(&self, phi: f64) -> Vec3 {
+        self.at(phi.cos(), (2.0 * phi).sin())
+    }
+
+    /// The point from `cos(phi)` and `sin(2 phi)`.
+    #[inline]
+    fn at(&self, c1: f64, s2: f64) -> Vec3 {
+        let a = self.size;
+        self.center + Vec3::new(a * c1, 0.5 * a * s2, 0.0)
     }
 }
 

@@ -70,7 +70,9 @@ impl Reference {
     pub fn position(&self, t: f64) -> Vec3 {
         match &self.motion {
             Motion::Random(sines) => sines.position(t),
-            Motion::Hover(_) | Motion::Circle(..) | Motion::Lemniscate(..) => self.sample(t).p,
+            Motion::Circle(circle, law) => circle.point(law.at(t).theta),
+            Motion::Lemniscate(curve, law) => curve.point(law.at(t).theta),
+            Motion::Hover(_) => self.sample(t).p,
         }
     }
 
@@ -222,6 +224,28 @@ mod tests {
         let reference = build(ramped(PathSpec::Lemniscate(LemniscateSpec::default())), HeadingSpec::default());
         assert_derivatives_match(&reference, times(0.01, 29.99, 101));
         assert_derivatives_match(&reference, times(30.01, 40.0, 53));
+    }
+
+    /// The look-aheads' position-only path is `sample(t).p` to the bit on every kind of path,
+    /// ramps and tilts included. Catches a shortcut that rounds differently or skips the
+    /// phase law.
+    #[test]
+    fn position_is_the_sampled_position_bit_for_bit() {
+        let paths = [
+            circle(Plane::VerticalYz, Direction::Cw),
+            tilted_circle(0.6, 1.1, Direction::Ccw),
+            ramped(circle(Plane::Horizontal, Direction::Ccw)),
+            PathSpec::Lemniscate(LemniscateSpec { center: [1.0, 2.0, 1.5], ..LemniscateSpec::default() }),
+            ramped(PathSpec::Lemniscate(LemniscateSpec::default())),
+            PathSpec::Random(RandomSpec { seed: 3, ..RandomSpec::default() }),
+            PathSpec::Hover(Default::default()),
+        ];
+        for path in paths {
+            let reference = build(path, HeadingSpec::default());
+            for t in times(-1.0, 45.0, 997) {
+                assert_eq!(reference.position(t).map(f64::to_bits), reference.sample(t).p.map(f64::to_bits), "t = {t}");
+            }
+        }
     }
 
     #[test]
