@@ -273,7 +273,7 @@ impl Plant {
         self.rotor_cmd = self.mixer.mix(self.mixer_thrust(cmd), &tau);
         let f_cmd = self.rotor_cmd.map(|f| f * self.thrust_gain());
         let decay = self.motors.lag().then(|| self.motors.decay(dt));
-        let (model, now) = (&self.rotor_model, self.forces_now);
+        let (model, now) = (&self.rotor_model, &self.forces_now);
         let forces = motors::stages(
             model,
             decay,
