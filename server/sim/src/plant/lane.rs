@@ -1,6 +1,7 @@
 //! Numbers of one env or of two envs at once, and 3-vectors of them: what the rigid body's RK4
-//! (`rigid_body::step`) is written in, so that one kernel steps one plant (`f64`) or two plants
-//! in lockstep (`Pair`, both in one SSE2 register; `Plant::advance_pair`).
+//! (`rigid_body::step`) and the actuation chain (rate loop, mixer, motors, rotor forces) are
+//! written in, so that one code steps one plant (`f64`) or two plants in lockstep (`Pair`,
+//! both in one SSE2 register; `Plant::advance_pair`).
 //!
 //! Lane arithmetic is IEEE per lane, with no fused multiply-add, and the kernel is the same
 //! sequence of operations for both: a pair's results are bit for bit those of each plant
