@@ -1,6 +1,6 @@
-//! Two plants stepped in lockstep (`Plant::advance_pair`, both rigid bodies in one SIMD
-//! register) end bit for bit where each stepped alone ends, whatever differs between them;
-//! plants that cannot share a kernel step one by one.
+//! Two plants stepped in lockstep (`Plant::advance_pair`: both rigid bodies, and both actuation
+//! chains when they are of one kind, in one SIMD register) end bit for bit where each stepped
+//! alone ends, whatever differs between them; plants that cannot share a kernel step one by one.
 
 use quadzen_sim::control::RateCommand;
 use quadzen_sim::frames::Vec3;
