@@ -166,7 +166,8 @@ class ServerLink:
         replier's): the rest of ``replies`` is looked through later, without blocking
         (``_look_through_tails``), so a foreign reply that came later is still reported."""
         self._queries += 1
-        if not self._queries % _TAIL_EVERY:
+        look = not self._queries % _TAIL_EVERY
+        if look:
             self._look_through_tails()
         foreign: set[str] | None = None
         for reply in replies:
@@ -190,7 +191,7 @@ class ServerLink:
                 raw = err.payload.to_bytes() if err is not None else b""
                 if raw == _ZENOH_TIMEOUT:
                     continue
-            if not self._queries % _TAIL_EVERY:
+            if look:
                 # A participant answering for the server answers every query: the tails of
                 # the queries that are looked through catch it.
                 self._tails.append((op, replies))

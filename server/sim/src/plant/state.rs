@@ -1,4 +1,4 @@
-//! The plant's continuous state and its time derivative.
+//! The plant's continuous state; what RK4 carries of it is `rigid_body::Body`.
 
 use crate::frames::{Quat, Vec3};
 
