@@ -67,6 +67,7 @@ PLANT = "src/plant/mod.rs"
 PAIR = "src/plant/pair.rs"
 MIXER = "src/plant/mixer.rs"
 RATE_LOOP = "src/plant/rate_loop.rs"
+SINES = "src/trajectory/sine_pair.rs"
 
 # One mutant per effect and way of breaking it, grouped as docs/plant.md lists the effects.
 # fmt: off
@@ -275,6 +276,15 @@ MUTANTS = [
            "let resets = mode == AutoresetMode::NextStep && ended.iter().any(|e| *e);",
            "let resets = mode == AutoresetMode::NextStep && ended.iter().all(|e| *e);",
            "paired envs: a pair stays together when one of them is due to reset, which then steps"),
+    # Not an effect of the plant: the random trajectory's sines, taken two at a time.
+    Mutant("sine-cos-quadrant", SINES, "let cos_sign = ((quadrant + one) & u64x2::splat(2)) << 62;",
+           "let cos_sign = (quadrant & u64x2::splat(2)) << 62;",
+           "sine pairs: the cosine's sign read from the sine's quadrant"),
+    Mutant("sine-reduction-short", SINES, " - j * f64x2::splat(DP3);", ";",
+           "sine pairs: pi/2 in two parts, not three (an error of a few eps at tens of radians)"),
+    Mutant("random-pair-lanes", "src/trajectory/random.rs", "visit(&pair[1], s[1], c[1]);",
+           "visit(&pair[1], s[0], c[0]);",
+           "random trajectory: a pair's second term given the first one's sine and cosine"),
 ]
 # fmt: on
 

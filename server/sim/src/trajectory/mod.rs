@@ -13,6 +13,7 @@ mod lemniscate;
 mod phase;
 mod random;
 mod reference;
+mod sine_pair;
 mod spec;
 
 pub(crate) use phase::DEFAULT_SPEED;

@@ -6,14 +6,22 @@
 //! (axis x, y, z; per axis term by term: period, amplitude weight, phase), so the same seed and
 //! the same parameters give the identical trajectory on every platform, for as long as the `rand`
 //! / `rand_chacha` versions (0.9) keep their value stability.
+//!
+//! Samples take the terms' sines two at a time (`sine_pair.rs`), not from libm: sampling is
+//! most of a random trajectory's cost in training (two jets and three look-aheads every
+//! control step), and a pair costs a fraction of two libm calls. Its values are within 2 eps of
+//! libm's (`sine_pair.rs`), and a sample's derivatives within 1e-13 of the sum taken with
+//! libm's (`jet_matches_the_libm_sum`).
 
 use std::f64::consts::TAU;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use wide::f64x2;
 
 use super::phase::Jet;
+use super::sine_pair;
 use super::spec::{CENTER_KEYS, TrajectoryError, default_center, point, within};
 use crate::frames::Vec3;
 use crate::scenario::bounds as b;
@@ -56,7 +64,11 @@ pub(crate) const TERM_BYTES: usize = std::mem::size_of::<SineTerm>();
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct RandomSines {
     center: Vec3,
-    axes: [Vec<SineTerm>; 3],
+    /// Axis x's terms, then y's, then z's, in the order drawn: one list, so that a pair of
+    /// terms shares a register across an axis's end too.
+    terms: Vec<SineTerm>,
+    /// Terms per axis (>= 1).
+    per_axis: usize,
 }
 
 /// Amplitude weights are drawn from this range rather than from 0 so that no term is
@@ -73,21 +85,21 @@ impl RandomSines {
     /// hold (conservative: the terms rarely peak together, but the bounds can never be broken).
     pub(crate) fn draw(params: &RandomParams, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut axes: [Vec<SineTerm>; 3] = Default::default();
-        for (terms, extent) in axes.iter_mut().zip(params.extent) {
-            terms.reserve_exact(params.terms);
+        let mut terms = Vec::with_capacity(3 * params.terms);
+        for extent in params.extent {
+            let first = terms.len();
             for _ in 0..params.terms {
                 let period = rng.random_range(params.min_period..=params.max_period);
                 let weight = rng.random_range(MIN_WEIGHT..=1.0);
                 let phase = rng.random_range(0.0..TAU);
                 terms.push(SineTerm { amplitude: weight, omega: TAU / period, phase });
             }
-            let total: f64 = terms.iter().map(|term| term.amplitude).sum();
-            for term in terms.iter_mut() {
+            let total: f64 = terms[first..].iter().map(|term| term.amplitude).sum();
+            for term in &mut terms[first..] {
                 term.amplitude *= extent / total;
             }
         }
-        let mut sines = Self { center: params.center, axes };
+        let mut sines = Self { center: params.center, terms, per_axis: params.terms };
         let (v_bound, a_bound) = (sines.speed_bound(), sines.acceleration_bound());
         let mut scale: f64 = 1.0;
         if v_bound > params.v_max {
@@ -96,7 +108,7 @@ impl RandomSines {
         if a_bound > params.a_max {
             scale = scale.min(params.a_max / a_bound);
         }
-        for term in sines.axes.iter_mut().flatten() {
+        for term in &mut sines.terms {
             term.amplitude *= scale;
         }
         sines
@@ -105,11 +117,15 @@ impl RandomSines {
     /// `sqrt(sum_i (sum_k |A_ik| w_ik^order)^2)`, an upper bound on the norm of the
     /// `order`-th derivative.
     fn derivative_bound(&self, order: i32) -> f64 {
-        self.axes
-            .iter()
+        self.axes()
             .map(|terms| terms.iter().map(|term| term.amplitude.abs() * term.omega.powi(order)).sum::<f64>().powi(2))
             .sum::<f64>()
             .sqrt()
+    }
+
+    /// Each axis's terms.
+    fn axes(&self) -> std::slice::Chunks<'_, SineTerm> {
+        self.terms.chunks(self.per_axis)
     }
 
     /// Guaranteed upper bound on the speed, m/s.
@@ -122,16 +138,35 @@ impl RandomSines {
         self.derivative_bound(2)
     }
 
-    /// The position at `t`: `jet(t)`'s first entry, by the same operations in the same order
-    /// (`sin` is the sine `sin_cos` gives).
+    /// Calls `f(axis, term, sin, cos)` with the sine and cosine of every term's phase
+    /// `omega t + phase` at `t`, in order; they are computed two terms at a time.
+    #[inline]
+    fn each_phase(&self, t: f64, mut f: impl FnMut(usize, &SineTerm, f64, f64)) {
+        let (mut axis, mut left) = (0, self.per_axis);
+        let mut visit = |term: &SineTerm, s, c| {
+            f(axis, term, s, c);
+            left -= 1;
+            if left == 0 {
+                (axis, left) = (axis + 1, self.per_axis);
+            }
+        };
+        let mut pairs = self.terms.chunks_exact(2);
+        for pair in &mut pairs {
+            let (s, c) = phases(pair[0], pair[1], t);
+            visit(&pair[0], s[0], c[0]);
+            visit(&pair[1], s[1], c[1]);
+        }
+        if let [last] = pairs.remainder() {
+            let (s, c) = phases(*last, *last, t);
+            visit(last, s[0], c[0]);
+        }
+    }
+
+    /// The position at `t`: `jet(t)`'s first entry, by the same operations in the same order.
     #[inline]
     pub(crate) fn position(&self, t: f64) -> Vec3 {
         let mut p = self.center;
-        for (i, terms) in self.axes.iter().enumerate() {
-            for term in terms {
-                p[i] += term.amplitude * (term.omega * t + term.phase).sin();
-            }
-        }
+        self.each_phase(t, |i, term, s, _| p[i] += term.amplitude * s);
         p
     }
 
@@ -140,24 +175,30 @@ impl RandomSines {
     pub(crate) fn jet(&self, t: f64) -> Jet {
         let mut jet = Jet::default();
         jet.0[0] = self.center;
-        for (i, terms) in self.axes.iter().enumerate() {
-            for term in terms {
-                let (s, c) = (term.omega * t + term.phase).sin_cos();
-                let w = term.omega;
-                let a1 = term.amplitude * w;
-                let a2 = a1 * w;
-                let a3 = a2 * w;
-                let a4 = a3 * w;
-                // d/dt sin = cos, cos -> -sin: the four derivatives are s, c, -s, -c rotated.
-                jet.0[0][i] += term.amplitude * s;
-                jet.0[1][i] += a1 * c;
-                jet.0[2][i] -= a2 * s;
-                jet.0[3][i] -= a3 * c;
-                jet.0[4][i] += a4 * s;
-            }
-        }
+        self.each_phase(t, |i, term, s, c| {
+            let w = term.omega;
+            let a1 = term.amplitude * w;
+            let a2 = a1 * w;
+            let a3 = a2 * w;
+            let a4 = a3 * w;
+            // d/dt sin = cos, cos -> -sin: the four derivatives are s, c, -s, -c rotated.
+            jet.0[0][i] += term.amplitude * s;
+            jet.0[1][i] += a1 * c;
+            jet.0[2][i] -= a2 * s;
+            jet.0[3][i] -= a3 * c;
+            jet.0[4][i] += a4 * s;
+        });
         jet
     }
+}
+
+/// The sines and cosines of two terms' phases at `t`; each phase is `omega * t + phase` in
+/// f64, rounded as the scalar expression would be.
+#[inline]
+fn phases(a: SineTerm, b: SineTerm, t: f64) -> ([f64; 2], [f64; 2]) {
+    let theta = f64x2::new([a.omega, b.omega]) * f64x2::splat(t) + f64x2::new([a.phase, b.phase]);
+    let (s, c) = sine_pair::sin_cos(theta);
+    (s.to_array(), c.to_array())
 }
 
 /// `kind = "random"`: per axis a sum of `terms` sinusoids about `center`, drawn from `seed`.
@@ -306,7 +347,7 @@ mod tests {
     fn random_loose_bounds_leave_amplitudes_filling_the_box() {
         let p = RandomParams { v_max: 1e3, a_max: 1e3, ..params() };
         let sines = RandomSines::draw(&p, 7);
-        for (terms, extent) in sines.axes.iter().zip(p.extent) {
+        for (terms, extent) in sines.axes().zip(p.extent) {
             let total: f64 = terms.iter().map(|term| term.amplitude).sum();
             assert!((total - extent).abs() < 1e-12);
         }
@@ -338,6 +379,36 @@ mod tests {
             for k in -200..2000 {
                 let t = 0.0173 * f64::from(k) + 1e-3 * seed as f64;
                 assert_eq!(sines.position(t), sines.jet(t).0[0], "seed {seed}, t = {t}");
+            }
+        }
+    }
+
+    /// Every derivative of a sample, against the sum taken with libm's sines: the pair changes
+    /// a sample by rounding only.
+    #[test]
+    fn jet_matches_the_libm_sum() {
+        for seed in 0..5 {
+            let sines = RandomSines::draw(&params(), seed);
+            for k in 0..2000 {
+                let t = 0.0113 * f64::from(k);
+                let mut want = Jet::default();
+                want.0[0] = sines.center;
+                for (axis, terms) in sines.axes().enumerate() {
+                    for term in terms {
+                        let (s, c) = (term.omega * t + term.phase).sin_cos();
+                        let signed = [s, c, -s, -c, s];
+                        for (n, v) in signed.into_iter().enumerate() {
+                            want.0[n][axis] += term.amplitude * term.omega.powi(n as i32) * v;
+                        }
+                    }
+                }
+                let got = sines.jet(t);
+                for n in 0..5 {
+                    assert!(
+                        (got.0[n] - want.0[n]).norm() <= 1e-13 * (1.0 + want.0[n].norm()),
+                        "seed {seed} t {t} order {n}"
+                    );
+                }
             }
         }
     }
