@@ -27,7 +27,7 @@ from quadzen import security
 from quadzen.vector import TrackVectorEnv
 
 from conftest import BINARY, free_port
-from tls import Authority, CertKey, openssl_version
+from tls import ATTEMPTS, Authority, CertKey, connect_retrying, openssl_version
 
 CONFIGS = Path(__file__).resolve().parents[1] / "docs" / "security"
 #: The placeholders of fleet-router.json5 and fleet-server.json5.
@@ -46,12 +46,6 @@ PASSWORDS = {
 }
 #: What the servers' logs say of a session the router refused at login (Zenoh 1.10.2).
 REFUSED_AT_LOGIN = "Received a close message (reason GENERIC) in response to an OpenSyn"
-
-#: How many times a connection that must open is tried. Zenoh 1.10.2's TLS link now and then
-#: (a few connections in a thousand, on a loaded machine) closes a client's link just after the
-#: session opened: the router logs "TX task failed: handshake not complete" (at debug level)
-#: and the client, left with no link, sees no server at all. A second connection works.
-ATTEMPTS = 3
 
 #: The processes' environment, without a RUST_LOG of the caller's: the logs the tests read are
 #: the default ones, as documented.
@@ -136,24 +130,16 @@ class Fleet:
     ) -> quadzen.Connection:
         """A client of the router saying hello to ``server_id``; a connection that must open is
         tried ``attempts`` times (see ATTEMPTS)."""
-        for attempt in range(1, attempts + 1):
-            try:
-                return quadzen.connect(
-                    self.endpoint,
-                    server_id=server_id,
-                    timeout=5,
-                    zenoh_config=self.client() if config is None else config,
-                )
-            except (quadzen.AuthenticationFailed, quadzen.AccessDenied):
-                raise
-            except quadzen.ServerUnavailable as e:
-                if attempt == attempts:
-                    raise
-                warnings.warn(
-                    f"connection {attempt} to {server_id} through the router lost: {e}", stacklevel=2
-                )
-                time.sleep(1.0)  # a server whose link went too reconnects within 1 s
-        raise AssertionError("unreachable")
+        return connect_retrying(
+            lambda: quadzen.connect(
+                self.endpoint,
+                server_id=server_id,
+                timeout=5,
+                zenoh_config=self.client() if config is None else config,
+            ),
+            f"{server_id} through the router",
+            attempts,
+        )
 
     def server_config(
         self,

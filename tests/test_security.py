@@ -25,7 +25,7 @@ from quadzen import _wire, security
 from quadzen.env import TrackEnv
 
 from conftest import BINARY, forged_batch_reply, free_port
-from tls import Authority, CertKey, openssl_version
+from tls import ATTEMPTS, Authority, CertKey, connect_retrying, openssl_version
 
 CONFIGS = Path(__file__).resolve().parents[1] / "docs" / "security"
 #: What docs/security/*.json5 listen on; the tests swap in a free port.
@@ -157,8 +157,21 @@ class Served:
     def log_tail(self, lines: int = 15) -> str:
         return "\n".join(self.log.read_text(errors="replace").splitlines()[-lines:])
 
-    def connect(self, config: Mapping[str, Any] | None, timeout: float = 5.0) -> quadzen.Connection:
-        return quadzen.connect(self.endpoint, server_id=self.server_id, timeout=timeout, zenoh_config=config)
+    def connect(
+        self, config: Mapping[str, Any] | None, timeout: float = 5.0, attempts: int | None = None
+    ) -> quadzen.Connection:
+        """A connection; over TLS, one whose link Zenoh lost just after opening is tried again,
+        ``attempts`` times in all (default `tls.ATTEMPTS`). A refused login or access is raised
+        at once."""
+        if attempts is None:
+            attempts = ATTEMPTS if self.endpoint.startswith("tls/") else 1
+        return connect_retrying(
+            lambda: quadzen.connect(
+                self.endpoint, server_id=self.server_id, timeout=timeout, zenoh_config=config
+            ),
+            self.server_id,
+            attempts,
+        )
 
     def stop(self) -> None:
         if self.process.poll() is None:
@@ -202,7 +215,7 @@ def launch(tmp_path: Path) -> Iterator[Launch]:
         deadline = time.monotonic() + 30
         while True:
             try:
-                served.connect(probe, timeout=2).close()
+                served.connect(probe, timeout=2, attempts=1).close()
                 return served
             except quadzen.ServerUnavailable as e:
                 if proc.poll() is not None or time.monotonic() > deadline:

@@ -10,8 +10,38 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import time
+import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+
+import quadzen
+
+#: How many times a TLS connection that must open is tried. Zenoh 1.10.2's TLS link now and
+#: then (a few connections in a thousand, on a loaded machine) closes a client's link just after
+#: the session opened: the router logs "TX task failed: handshake not complete" (at debug level)
+#: and the client, left with no link, sees no server at all. A second connection works.
+ATTEMPTS = 3
+
+
+def connect_retrying(
+    connect: Callable[[], quadzen.Connection], what: str, attempts: int
+) -> quadzen.Connection:
+    """``connect()``, tried up to ``attempts`` times while it raises ``ServerUnavailable`` for a
+    lost link (see ATTEMPTS), with a warning each time; a refused login or access is raised at
+    once."""
+    for attempt in range(1, attempts + 1):
+        try:
+            return connect()
+        except (quadzen.AuthenticationFailed, quadzen.AccessDenied):
+            raise
+        except quadzen.ServerUnavailable as e:
+            if attempt == attempts:
+                raise
+            warnings.warn(f"connection {attempt} to {what} lost: {e}", stacklevel=3)
+            time.sleep(1.0)  # a server whose link went too reconnects within 1 s
+    raise AssertionError("unreachable")
 
 
 def openssl_version() -> str | None:

@@ -31,6 +31,9 @@ OPERATIONS = ("hello", "make", "reset", "step", "close", "render")
 _TAIL_EVERY = 4
 #: Answered queries whose other replies are kept for a look, at most.
 _MAX_TAILS = 16
+#: How long the first hello waits for a route to the server, at most, and its first pause.
+_ROUTE_WAIT_S = 3.0
+_ROUTE_PAUSE_S = 0.01
 
 
 class _Collector(Protocol):
@@ -127,7 +130,7 @@ class ServerLink:
 
         conn = self.conn
         try:
-            return self.request("hello", _wire.encode_hello())
+            return self._hello_once_routed(session)
         except ServerUnavailable as e:
             seen = _servers_seen(session, timeout=1.0)
             if self.server_id in seen:
@@ -157,6 +160,31 @@ class ServerLink:
         ``request`` would."""
         self.conn._check_request(op, payload)
         return PendingReply(self, op, self._queriers[op].get(payload=payload), time.monotonic())
+
+    def _hello_once_routed(self, session: Any) -> bytes:
+        """The first ``hello``, asked again while Zenoh ends it at once for want of a route.
+
+        A session just opened can have its first queries ended at once, before the server's
+        declarations have reached it (eclipse-zenoh/zenoh#2767, and #588 for a presence token
+        that comes before them); they arrive within milliseconds to a second. So while neither
+        this server nor another is visible yet, or this one is and its queryable is not, the
+        hello is asked again, for at most ``_ROUTE_WAIT_S`` within the timeout. When only other
+        servers are visible, the id is wrong: that fails at once."""
+        from quadzen._transport import _servers_seen
+
+        deadline = time.monotonic() + min(self.conn.timeout, _ROUTE_WAIT_S)
+        pause = _ROUTE_PAUSE_S
+        while True:
+            try:
+                return self.request("hello", _wire.encode_hello())
+            except ServerUnavailable as e:
+                if not e.no_route or time.monotonic() + pause > deadline:
+                    raise
+                seen = _servers_seen(session, timeout=max(0.0, min(0.5, deadline - time.monotonic())))
+                if seen and self.server_id not in seen:
+                    raise
+            time.sleep(pause)
+            pause = min(2 * pause, 0.2)
 
     def _collect(self, op: str, replies: Any, sent: float) -> bytes:
         """The reply bytes of the pinned server among ``replies``, or its typed error.
