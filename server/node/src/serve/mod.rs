@@ -266,15 +266,16 @@ fn dispatch(
         Err(_) => return reply(&query, op, None),
     }
     let server = server.clone();
-    runtime.spawn(async move {
-        let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
-        // Stepping is CPU work: it runs on a blocking thread, so the queryables and the other
-        // clients' requests move on meanwhile.
-        let result = tokio::task::spawn_blocking(move || {
+    // Stepping is CPU work: it runs on a blocking thread, so the queryables and the other
+    // clients' requests move on meanwhile. That thread also replies: an async task in
+    // between, there and back, added about 45 us to every such request (docs/benchmarks.md,
+    // "Large requests without the async hop").
+    runtime.spawn_blocking(move || {
+        let result = {
+            let payload = query.payload().map(|p| p.to_bytes()).unwrap_or_default();
             std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| server.handle(op, &payload)))
-        })
-        .await;
-        reply(&query, op, result.ok().and_then(Result::ok));
+        };
+        reply(&query, op, result.ok());
         drop(permit);
     });
 }
