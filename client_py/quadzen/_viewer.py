@@ -4,6 +4,8 @@ says where to send it."""
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import importlib.util
 import os
 import re
@@ -29,6 +31,22 @@ START_TIMEOUT = 10.0
 
 # Viewers this process started, by gRPC port.
 _started: dict[int, subprocess.Popen[bytes]] = {}
+# The viewers this process owns (started without QUADZEN_VIEWER_KEEP=1), each with the pid of
+# the process that started it and its watchdog, which ends it when that process goes, however
+# it goes.
+_owned: list[tuple[subprocess.Popen[bytes], int, subprocess.Popen[bytes]]] = []
+
+# The watchdog's program: it waits for its stdin, the write end of which only the owner (and
+# the owner's forked children) hold, to close, then ends the viewer's process group. The pipe
+# closes when the owner exits, even by SIGKILL, which no atexit handler sees.
+_WATCHDOG = """
+import os, signal, sys
+sys.stdin.buffer.read()
+try:
+    os.killpg(int(sys.argv[1]), signal.SIGTERM)
+except OSError:
+    pass
+"""
 
 
 def _port_from_env(name: str, default: int) -> int:
@@ -75,6 +93,17 @@ def viewer_kind() -> str:
     if not sys.platform.startswith("linux"):
         return "native"
     return "native" if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") else "web"
+
+
+def keep_viewer() -> bool:
+    """``QUADZEN_VIEWER_KEEP=1``: a viewer this process starts outlives it (the viewer started
+    for ``render_mode="human"`` otherwise ends with the process that started it)."""
+    raw = os.environ.get("QUADZEN_VIEWER_KEEP", "").strip()
+    if raw in ("", "0"):
+        return False
+    if raw == "1":
+        return True
+    raise ValueError(f"QUADZEN_VIEWER_KEEP={raw!r}: expected 1 (keep the viewer after exit) or 0")
 
 
 def _listening(port: int) -> bool:
@@ -129,6 +158,7 @@ def ensure_local_viewer() -> str:
     if _listening(port):
         return url
     kind = viewer_kind()
+    keep = keep_viewer()
     args = ["--port", str(port), "--bind", "127.0.0.1"]
     web_port = web_viewer_port()
     if kind == "web":
@@ -146,8 +176,8 @@ def ensure_local_viewer() -> str:
     command = [*rerun_command(), *args]
     try:
         with log.open("ab") as out:
-            # Its own session: the viewer outlives this process (as rerun.spawn's does) and a
-            # Ctrl-C meant for a training script does not close it.
+            # Its own session, so that a Ctrl-C meant for a training script does not close it;
+            # this process ends it at exit (its watchdog, below), unless it is kept.
             proc = subprocess.Popen(
                 command,
                 stdin=subprocess.DEVNULL,
@@ -175,14 +205,73 @@ def ensure_local_viewer() -> str:
             )
         time.sleep(0.05)
     _started[port] = proc
+    if not keep:
+        _own(proc)
     if kind == "web":
+        lasts = (
+            "it stays after this process (QUADZEN_VIEWER_KEEP=1)"
+            if keep
+            else ("it stops when this process exits; QUADZEN_VIEWER_KEEP=1 keeps it")
+        )
         print(
-            f"quadzen: rerun web viewer started (pid {proc.pid}, log {log}); open\n"
+            f"quadzen: rerun web viewer started (pid {proc.pid}, log {log}; {lasts}); open\n"
             f"    {web_viewer_link(web_port, port)}\nin a browser on this machine to watch the flight.",
             file=sys.stderr,
             flush=True,
         )
     return url
+
+
+def _own(viewer: subprocess.Popen[bytes]) -> None:
+    """Ties ``viewer`` to this process: stopped at exit, or by its watchdog when this process is
+    killed. A viewer that cannot be tied is stopped now rather than left behind."""
+    try:
+        watchdog = subprocess.Popen(
+            [sys.executable, "-I", "-S", "-c", _WATCHDOG, str(viewer.pid)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+    except OSError as err:
+        _kill(viewer)
+        raise ViewerStartFailed(f"could not start the viewer's watchdog ({sys.executable}): {err}") from err
+    _owned.append((viewer, os.getpid(), watchdog))
+
+
+@atexit.register
+def _stop_owned() -> None:
+    """At exit, ends the viewers this process started and owns (a forked child inherits the
+    records of its parent's viewers, not the viewers: it leaves them alone)."""
+    for entry in list(_owned):
+        viewer, owner, watchdog = entry
+        if owner != os.getpid():
+            continue
+        _owned.remove(entry)
+        for port, proc in list(_started.items()):
+            if proc is viewer:
+                del _started[port]
+        with contextlib.suppress(OSError, subprocess.TimeoutExpired):
+            _stop(viewer)
+        if watchdog.stdin is not None:
+            with contextlib.suppress(OSError):
+                watchdog.stdin.close()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            watchdog.wait(timeout=5)
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
+    """SIGTERM to the viewer's process group, SIGKILL if it has not exited within 5 s."""
+    if proc.poll() is not None:
+        return
+    if sys.platform.startswith("win"):
+        proc.terminate()
+    else:
+        os.killpg(proc.pid, signal.SIGTERM)
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        _kill(proc)
 
 
 def started_viewer(port: int | None = None) -> subprocess.Popen[bytes] | None:
