@@ -45,7 +45,12 @@ def test_spaces_are_float32_boxes_with_named_parts(conn: quadzen.Connection) -> 
     assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
     assert len(env.observation_names) == env.observation_space.shape[0]
     assert env.observation_names[:3] == ["pos_err_x", "pos_err_y", "pos_err_z"]
-    assert env.observation_names[-4:] == ["nominal_c_cmd", "nominal_w_x", "nominal_w_y", "nominal_w_z"]
+    assert env.observation_names[-4:] == [
+        "nominal_c_cmd",
+        "nominal_w_x",
+        "nominal_w_y",
+        "nominal_w_z",
+    ]
     obs, info = env.reset(seed=1)
     assert obs.dtype == np.float32 and obs.shape == env.observation_space.shape
     assert info["privileged"].shape == (len(env.privileged_names),)
@@ -64,7 +69,9 @@ def trajectory(conn: quadzen.Connection, seed: int) -> np.ndarray:
     return np.stack(rows)
 
 
-def test_same_seed_and_actions_give_identical_trajectories(conn: quadzen.Connection) -> None:
+def test_same_seed_and_actions_give_identical_trajectories(
+    conn: quadzen.Connection,
+) -> None:
     a, b, c = trajectory(conn, 5), trajectory(conn, 5), trajectory(conn, 6)
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
@@ -72,7 +79,10 @@ def test_same_seed_and_actions_give_identical_trajectories(conn: quadzen.Connect
 
 def test_make_vec_gives_the_native_vector_env(conn: quadzen.Connection) -> None:
     envs = gymnasium.make_vec(
-        "quadzen/Track-v0", num_envs=5, vectorization_mode="vector_entry_point", connection=conn
+        "quadzen/Track-v0",
+        num_envs=5,
+        vectorization_mode="vector_entry_point",
+        connection=conn,
     )
     assert isinstance(envs, TrackVectorEnv)
     assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
@@ -115,22 +125,116 @@ def test_next_step_autoreset(conn: quadzen.Connection) -> None:
     envs.close()
 
 
-def test_same_step_autoreset_puts_the_last_observation_in_info(conn: quadzen.Connection) -> None:
+def test_same_step_autoreset_puts_the_last_observation_in_info(
+    conn: quadzen.Connection,
+) -> None:
     envs = TrackVectorEnv(2, SHORT_TOML, connection=conn, autoreset_mode=AutoresetMode.SAME_STEP)
     assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     obs, _ = envs.reset(seed=0)
     zeros = np.zeros((2, 4), np.float32)
     for _ in range(10):
         obs, _, _, _, info = envs.step(zeros)
-        assert not info["_final_obs"].any()
+        assert not info["_final_obs"].any() and not info["_final_info"].any()
     nominal = obs[:, nominal_index(envs.observation_names)].copy()
     obs, _, _, trunc, info = envs.step(zeros)
-    assert trunc.all() and info["_final_obs"].all()
+    assert trunc.all() and info["_final_obs"].all() and info["_final_info"].all()
     assert np.all(info["t"] == 0), "obs and info already belong to the new episode"
+    np.testing.assert_array_equal(info["command"], 0, err_msg="the new episode has applied none yet")
     assert not np.array_equal(info["final_obs"], obs)
-    # ...except the command: the ending step's own, a zero residual on the last nominal.
-    np.testing.assert_array_equal(info["command"], nominal)
+    final = info["final_info"]
+    np.testing.assert_allclose(final["t"], 11 / 55, rtol=1e-5)
+    # The ending step's command is the ended episode's: a zero residual on the last nominal.
+    np.testing.assert_array_equal(final["command"], nominal)
     envs.close()
+
+
+# The hover at full thrust down: ctbr's collective -1 is zero thrust, so the vehicle falls
+# and hits the ground (Crash.GROUND) after about 0.7 s; a zero action hovers on.
+FALL = np.array([-1.0, 0.0, 0.0, 0.0], np.float32)
+HOVER = np.zeros(4, np.float32)
+
+
+def crashing_actions(n: int) -> np.ndarray:
+    """Env 0 falls, the others fly on."""
+    actions = np.tile(HOVER, (n, 1))
+    actions[0] = FALL
+    return actions
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode), ids=lambda m: m.name)
+def test_a_crash_is_reported_where_each_autoreset_mode_puts_it(
+    conn: quadzen.Connection, mode: AutoresetMode
+) -> None:
+    envs = TrackVectorEnv(2, "hover", action_mode="ctbr", connection=conn, autoreset_mode=mode)
+    envs.reset(seed=3)
+    actions = crashing_actions(2)
+    for steps in range(1, 201):
+        obs, _, term, trunc, info = envs.step(actions)
+        if term[0] or steps == 200:
+            break
+    assert term[0], "env 0 crashed"
+    assert not term[1] and not trunc[1], "env 1 flies on"
+    if mode == AutoresetMode.SAME_STEP:
+        # gymnasium's SAME_STEP: the ended episode is in final_info, the new one in info.
+        assert info["_final_info"].tolist() == [True, False] and info["_final_obs"].tolist() == [True, False]
+        final = info["final_info"]
+        ended_here = final
+        assert final["_crash"].tolist() == [True, False] and final["_t"].tolist() == [
+            True,
+            False,
+        ]
+        assert info["crash"][0] == quadzen.Crash.NONE and info["t"][0] == 0 and info["e_p"][0] == 0
+        assert not np.array_equal(info["final_obs"][0], obs[0])
+    else:
+        assert "final_info" not in info
+        ended_here = info
+    assert ended_here["crash"][0] == quadzen.Crash.GROUND
+    np.testing.assert_allclose(ended_here["t"][0], steps * envs.control_dt, rtol=1e-5)
+    assert 0.5 < ended_here["t"][0] < 1.0 and ended_here["e_p"][0] > 1.0
+    envs.close()
+
+
+def test_same_step_gives_what_gymnasiums_sync_vector_env_gives(
+    conn: quadzen.Connection,
+) -> None:
+    """Step for step, through a crash: observations, rewards, flags, final_obs and final_info
+    with their masks, against SyncVectorEnv over the single env."""
+    n, mode = 2, AutoresetMode.SAME_STEP
+    ours = TrackVectorEnv(n, "hover", action_mode="ctbr", connection=conn, autoreset_mode=mode)
+    theirs = gymnasium.vector.SyncVectorEnv(
+        [lambda: TrackEnv("hover", action_mode="ctbr", connection=conn)] * n,
+        autoreset_mode=mode,
+    )
+    obs, _ = ours.reset(seed=5)
+    ref, _ = theirs.reset(seed=5)
+    np.testing.assert_array_equal(obs, ref)
+    actions = crashing_actions(n)
+    crashes = 0
+    for _ in range(120):
+        a = ours.step(actions)
+        b = theirs.step(actions)
+        for x, y in zip(a[:4], b[:4], strict=True):
+            np.testing.assert_array_equal(x, y)
+        info, ref_info = a[4], b[4]
+        for key in ("t", "e_p", "ref_speed", "crash", "privileged"):
+            np.testing.assert_array_equal(info[key], ref_info[key], err_msg=key)
+        if "final_info" not in ref_info:
+            assert not info["_final_info"].any() and not info["_final_obs"].any()
+            continue
+        crashes += 1
+        ended = ref_info["_final_info"]
+        np.testing.assert_array_equal(info["_final_info"], ended)
+        np.testing.assert_array_equal(info["_final_obs"], ref_info["_final_obs"])
+        for i in np.flatnonzero(ended):
+            np.testing.assert_array_equal(info["final_obs"][i], ref_info["final_obs"][i])
+        final, ref_final = info["final_info"], ref_info["final_info"]
+        assert set(final) == set(ref_final)
+        for key in ref_final:
+            np.testing.assert_array_equal(final[key][ended], ref_final[key][ended], err_msg=key)
+        assert ref_final["crash"][0] == quadzen.Crash.GROUND
+    assert crashes >= 1, "the crash happened and was compared"
+    ours.close()
+    theirs.close()
 
 
 def test_disabled_autoreset_needs_a_masked_reset(conn: quadzen.Connection) -> None:
@@ -147,7 +251,9 @@ def test_disabled_autoreset_needs_a_masked_reset(conn: quadzen.Connection) -> No
     envs.close()
 
 
-def test_zero_residual_flies_the_baseline_and_reports_its_command(conn: quadzen.Connection) -> None:
+def test_zero_residual_flies_the_baseline_and_reports_its_command(
+    conn: quadzen.Connection,
+) -> None:
     # The none mode has no nominal in its observation: its reported command is checked against
     # a zero residual on the same seed, which applies exactly the baseline's command.
     residual = TrackEnv("circle", connection=conn)
@@ -181,13 +287,18 @@ def test_info_command_is_the_observed_nominal_plus_the_scaled_residual(
         # float32 precision: the nominal was rounded in the observation, the command after
         # the sum (half an ulp each; one ulp each allowed).
         tol = np.spacing(np.abs(nominal)) + np.spacing(np.abs(expected).astype(np.float32))
-        assert np.all(np.abs(info["command"] - expected) <= tol), (info["command"], expected)
+        assert np.all(np.abs(info["command"] - expected) <= tol), (
+            info["command"],
+            expected,
+        )
         if term or trunc:
             break
     env.close()
 
 
-def test_close_frees_the_server_side_and_twice_is_harmless(conn: quadzen.Connection) -> None:
+def test_close_frees_the_server_side_and_twice_is_harmless(
+    conn: quadzen.Connection,
+) -> None:
     before = conn.server_hello().live_envs
     envs = TrackVectorEnv(7, connection=conn)
     assert conn.server_hello().live_envs == before + 7
@@ -196,7 +307,9 @@ def test_close_frees_the_server_side_and_twice_is_harmless(conn: quadzen.Connect
     assert conn.server_hello().live_envs == before
 
 
-def test_recover_draws_a_new_start_and_mass_per_reset_seed(conn: quadzen.Connection) -> None:
+def test_recover_draws_a_new_start_and_mass_per_reset_seed(
+    conn: quadzen.Connection,
+) -> None:
     """`recover`: each reset seed draws its own start off the hover point and its own mass,
     the same seed the same ones, across the vector env's sub-envs too."""
     envs = TrackVectorEnv(4, "recover", connection=conn)

@@ -7,6 +7,9 @@ import numpy as np
 import quadzen
 from quadzen.env import TrackEnv
 
+#: ctbr's zero collective: env 0 falls to the ground (Crash.GROUND) in about 0.7 s.
+FALL = np.array([-1.0, 0.0, 0.0, 0.0], np.float32)
+
 
 def test_sb3_check_env_passes(conn: quadzen.Connection) -> None:
     from stable_baselines3.common.env_checker import check_env
@@ -16,7 +19,9 @@ def test_sb3_check_env_passes(conn: quadzen.Connection) -> None:
     env.close()
 
 
-def test_ppo_trains_a_few_hundred_steps_on_the_vector_env(conn: quadzen.Connection) -> None:
+def test_ppo_trains_a_few_hundred_steps_on_the_vector_env(
+    conn: quadzen.Connection,
+) -> None:
     from stable_baselines3 import PPO
 
     from quadzen.sb3 import TrackVecEnv
@@ -29,3 +34,45 @@ def test_ppo_trains_a_few_hundred_steps_on_the_vector_env(conn: quadzen.Connecti
     assert action.shape == (4, 4) and np.isfinite(action).all()
     assert model.num_timesteps >= 512
     venv.close()
+
+
+def test_a_crash_reaches_sb3_at_done_as_dummy_vec_env_reports_it(
+    conn: quadzen.Connection,
+) -> None:
+    """SB3's contract, as its DummyVecEnv over the single env gives it: at done, infos[i] is
+    the ended episode's last info, with terminal_observation; the step's observation is the
+    new episode's, whose info is in reset_infos."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from quadzen.sb3 import TrackVecEnv
+
+    n = 2
+    ours = TrackVecEnv.make(n, scenario="hover", action_mode="ctbr", connection=conn)
+    theirs = DummyVecEnv([lambda: TrackEnv("hover", action_mode="ctbr", connection=conn)] * n)
+    for venv in (ours, theirs):
+        venv.seed(11)
+    np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    actions = np.zeros((n, 4), np.float32)
+    actions[0] = FALL
+    for _ in range(120):
+        obs, reward, dones, infos = ours.step(actions)
+        ref_obs, ref_reward, ref_dones, ref_infos = theirs.step(actions)
+        np.testing.assert_array_equal(obs, ref_obs)
+        np.testing.assert_array_equal(reward, ref_reward)
+        np.testing.assert_array_equal(dones, ref_dones)
+        for i in range(n):
+            for key in ("t", "e_p", "ref_speed", "crash"):
+                assert infos[i][key] == ref_infos[i][key], (i, key)
+        if dones[0]:
+            break
+    else:
+        raise AssertionError("env 0 never crashed")
+    assert not dones[1]
+    crashed = infos[0]
+    assert crashed["crash"] == quadzen.Crash.GROUND and 0.5 < crashed["t"] < 1.0 and crashed["e_p"] > 1.0
+    assert crashed["TimeLimit.truncated"] is False
+    np.testing.assert_array_equal(crashed["terminal_observation"], ref_infos[0]["terminal_observation"])
+    assert not np.array_equal(crashed["terminal_observation"], obs[0]), "obs is the new episode's"
+    assert ours.reset_infos[0]["t"] == 0 and ours.reset_infos[0]["crash"] == quadzen.Crash.NONE
+    ours.close()
+    theirs.close()

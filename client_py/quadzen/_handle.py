@@ -29,7 +29,14 @@ from quadzen._transport import (
 )
 from quadzen._viewer import server_side_save
 from quadzen.codes import Autoreset, Camera
-from quadzen.errors import ForeignReply, InvalidArgument, InvalidArgumentType, ServerLost, ServerUnavailable
+from quadzen.errors import (
+    EnvClosed,
+    ForeignReply,
+    InvalidArgument,
+    InvalidArgumentType,
+    ServerLost,
+    ServerUnavailable,
+)
 
 AUTORESET_CODES = {m.name.lower(): m for m in Autoreset}
 CAMERA_CODES = {m.name.lower(): m for m in Camera}
@@ -73,6 +80,12 @@ def frame_options(width: object, height: object, camera: object) -> tuple[int, i
     w = _checks.int_in_range(width, "width", *FRAME_SIDES)
     h = _checks.int_in_range(height, "height", *FRAME_SIDES)
     return w, h, str(camera)
+
+
+def check_action_dtype(a: npt.NDArray[Any]) -> None:
+    """Raises ``InvalidArgumentType`` unless ``a`` holds real numbers."""
+    if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
+        raise InvalidArgumentType(f"action must hold real numbers, got dtype {a.dtype}")
 
 
 def _free(connection: Connection, link: Link, handle: int, shared: bool, pid: int, send: bool) -> bool:
@@ -218,17 +231,22 @@ class EnvHandle:
     def step(self, actions: npt.ArrayLike) -> _wire.BatchReply:
         # send_step(actions).wait() without its two objects: this is the hot path at small N.
         payload = self._step_payload(actions)
-        if self._lost:
-            raise self.lost("step", None)
+        self.check_open("step")
         try:
             return self.decoder.decode(self.link.request("step", payload))
         except (ServerUnavailable, ForeignReply) as e:
             raise self.lost("step", e) from e
 
     def _send(self, op: str, payload: bytes) -> PendingReply:
+        self.check_open(op)
+        return self.link.send(op, payload)
+
+    def check_open(self, op: str) -> None:
+        """Raises for a handle that takes no more calls: its server was lost, or it was closed."""
         if self._lost:
             raise self.lost(op, None)
-        return self.link.send(op, payload)
+        if not self._finalizer.alive:
+            raise EnvClosed(f"{op}: this env is closed (close() was called); make a new one")
 
     def lost(self, op: str, cause: BaseException | None) -> ServerLost:
         """The error for a server that went away holding this handle's envs. The handle is
@@ -274,13 +292,13 @@ class EnvHandle:
             # The common case, checked cheaply (tobytes lays out any strides in C order); the
             # server rejects NaN/inf itself.
             return self._step_head + a.tobytes()
+        # The type first: a string or an object is no action of any shape.
+        check_action_dtype(a)
         if a.shape not in ((self.num_envs, 4), (self.num_envs * 4,)):
             raise InvalidArgument(
                 f"action shape {a.shape} does not fit {self.num_envs} envs x 4 "
                 f"(expected {(self.num_envs, 4)})"
             )
-        if not np.issubdtype(a.dtype, np.number) or np.issubdtype(a.dtype, np.complexfloating):
-            raise InvalidArgumentType(f"action must hold real numbers, got dtype {a.dtype}")
         target = self._actions.reshape(a.shape)
         if a.dtype.kind == "f" and a.dtype.itemsize > 4:
             # Only a wider float can overflow float32; the cast's warning is replaced by an

@@ -16,7 +16,7 @@ import numpy.typing as npt
 
 from quadzen import _checks, _wire
 from quadzen._handle import EnvHandle, PendingBatch
-from quadzen.errors import BadAction, InvalidArgument, QuadzenError, ServerLost
+from quadzen.errors import BadAction, EnvClosed, InvalidArgument, QuadzenError, ServerLost
 
 _U64 = 1 << 64
 _COLUMNS = tuple(
@@ -123,7 +123,7 @@ class ShardedHandle:
     def reset(
         self, seeds: Sequence[int] | None = None, mask: npt.ArrayLike | None = None
     ) -> _wire.BatchReply:
-        self._check_open("reset")
+        self.check_open("reset")
         checked = None if seeds is None else _checks.seeds(seeds, "seeds")
         if checked is not None and len(checked) != self.num_envs:
             raise InvalidArgument(f"seeds: expected one per env ({self.num_envs}), got {len(checked)}")
@@ -144,7 +144,7 @@ class ShardedHandle:
         return self.send_step(actions).wait()
 
     def send_step(self, actions: npt.ArrayLike) -> PendingGather:
-        self._check_open("step")
+        self.check_open("step")
         if self._torn is not None:
             raise QuadzenError(f"step: {self._torn}; reset() every env before stepping again")
         a = self._checked_actions(actions)
@@ -178,15 +178,15 @@ class ShardedHandle:
         return out
 
     def render(self, env: int, width: int, height: int, camera: str) -> npt.NDArray[np.uint8]:
-        self._check_open("render")
+        self.check_open("render")
         for h, (lo, hi) in zip(self.shards, self._bounds, strict=True):
             if lo <= env < hi:
                 return h.render(env - lo, width, height, camera)
         raise InvalidArgument(f"render: env {env} out of range 0..{self.num_envs - 1}")
 
-    def _check_open(self, op: str) -> None:
+    def check_open(self, op: str) -> None:
         if self._closed:
-            raise QuadzenError(f"{op}: this vector env is closed")
+            raise EnvClosed(f"{op}: this vector env is closed (close() was called); make a new one")
 
     def _gather(self, pending: list[PendingBatch]) -> _wire.BatchReply:
         """Every shard's reply, in env order; the first error after all have answered."""

@@ -26,6 +26,7 @@ from quadzen._server_link import OPERATIONS, PendingReply, RelayLink, ServerLink
 from quadzen.errors import (
     AuthenticationFailed,
     InvalidArgument,
+    InvalidArgumentType,
     QuadzenError,
     ServerBuildMismatch,
     ServerUnavailable,
@@ -45,6 +46,8 @@ __all__ = [
 DEFAULT_ENDPOINT = os.environ.get("QUADZEN_ENDPOINT", "tcp/127.0.0.1:7447")
 DEFAULT_SERVER_ID = "local"
 _SERVER_ID = re.compile(r"[A-Za-z0-9_.-]{1,64}")
+# A Zenoh locator: <protocol>/<address>, then optional ?metadata and #config.
+_ENDPOINT = re.compile(r"[a-z][a-z0-9_-]*/[^\s?#]\S*")
 
 
 class _Forks:
@@ -73,6 +76,39 @@ def check_server_id(server_id: str) -> None:
 
 
 ZenohConfig = str | os.PathLike[str] | Mapping[str, Any]
+
+
+def check_endpoint(endpoint: object) -> str:
+    """``endpoint`` if it has a Zenoh endpoint's form, ``<protocol>/<address>``. Checked before a
+    session opens: Zenoh reports a malformed one as a refused session."""
+    if not isinstance(endpoint, str):
+        raise InvalidArgumentType(f"endpoint must be a string like 'tcp/127.0.0.1:7447', got {endpoint!r}")
+    if _ENDPOINT.fullmatch(endpoint):
+        return endpoint
+    source = " (from $QUADZEN_ENDPOINT)" if endpoint == os.environ.get("QUADZEN_ENDPOINT") else ""
+    address = endpoint.split("://", 1)[-1].strip()
+    hint = f"; did you mean 'tcp/{address}'?" if address and "/" not in address else ""
+    raise InvalidArgument(
+        f"endpoint {endpoint!r}{source} is not of the form <protocol>/<address>, e.g. "
+        f"'tcp/127.0.0.1:7447' or 'tls/host:7447'{hint}"
+    )
+
+
+def _server_binary() -> str | None:
+    """The server binary to start, or None; a ``$QUADZEN_SERVER`` that names no program is an
+    error that says so, rather than ``Popen``'s bare ``FileNotFoundError``."""
+    binary = find_server_binary()
+    named = os.environ.get("QUADZEN_SERVER")
+    if binary is None or binary != named:
+        return binary
+    path = Path(binary)
+    if path.is_file() and os.access(path, os.X_OK):
+        return binary
+    why = "is not executable" if path.is_file() else "is a directory" if path.is_dir() else "does not exist"
+    raise ServerUnavailable(
+        f"$QUADZEN_SERVER={binary!r} {why}: point it at the quadzen server binary (`make build` "
+        "writes target/release/quadzen), or unset it to use `quadzen` on PATH"
+    )
 
 
 def _leaves(tree: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
@@ -169,6 +205,7 @@ class Connection:
         zenoh_config: ZenohConfig | None = None,
         recordings_dir: str | os.PathLike[str] | None = None,
     ) -> None:
+        check_endpoint(endpoint)
         if server_id is not None:
             check_server_id(server_id)
         elif spawn and _is_loopback(endpoint):
@@ -345,7 +382,7 @@ class Connection:
                     f"became ready there; servers seen: {', '.join(seen) or 'none'}"
                 )
             return session
-        binary = find_server_binary()
+        binary = _server_binary()
         if binary is None:
             raise ServerUnavailable(
                 f"no server at {self.endpoint}, and no `quadzen` binary to start one: set $QUADZEN_SERVER, "

@@ -14,9 +14,10 @@ from gymnasium import spaces
 from gymnasium.envs.registration import EnvSpec
 
 from quadzen import _checks, _wire
-from quadzen._handle import EnvHandle, frame_options
+from quadzen._handle import EnvHandle, check_action_dtype, frame_options
 from quadzen._transport import Connection
 from quadzen._viewer import viewer_sink
+from quadzen.errors import InvalidArgument
 
 ObsType = npt.NDArray[np.float32]
 ActType = npt.NDArray[np.float32]
@@ -256,7 +257,14 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
         return r.obs[0].copy(), self._info(r)
 
     def step(self, action: ActType) -> tuple[ObsType, float, bool, bool, dict[str, Any]]:
-        r = self._handle.step(action)
+        a = np.asarray(action)
+        if a.shape != (4,):
+            check_action_dtype(a)
+            raise InvalidArgument(
+                f"action shape {a.shape}: this env takes one action of shape (4,) "
+                "(a batch of (N, 4) is for the vector env, quadzen.vector.TrackVectorEnv)"
+            )
+        r = self._handle.step(a)
         return r.obs[0].copy(), float(r.reward[0]), bool(r.terminated[0]), bool(r.truncated[0]), self._info(r)
 
     def render(self) -> npt.NDArray[np.uint8] | None:  # type: ignore[override]

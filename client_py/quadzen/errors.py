@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from gymnasium.error import ClosedEnvironmentError
+
 from quadzen.codes import ErrorCode
 
 
@@ -37,6 +39,11 @@ class ServerLost(ServerUnavailable):
         super().__init__(message)
         self.server_id = server_id
         self.env_indices = env_indices
+
+
+class EnvClosed(QuadzenError, ClosedEnvironmentError):
+    """A call on an env (or vector env) after its ``close()``: make a new one. Also
+    gymnasium's ``ClosedEnvironmentError``, which its own vector envs raise."""
 
 
 class ForeignReply(QuadzenError):

@@ -1,8 +1,10 @@
 """stable-baselines3 ``VecEnv`` over a ``TrackVectorEnv`` (needs the ``train`` extra).
 
-SB3 resets ended envs within the ending step and reports the last observation in
-``infos[i]["terminal_observation"]``: that is Gymnasium's SAME_STEP autoreset, which the
-server does natively, so no env is stepped twice. The observations are the one copy made
+SB3 resets ended envs within the ending step: at ``dones[i]``, ``infos[i]`` is the ended
+episode's own last info (``t``, ``e_p``, ``ref_speed``, ``crash``), with its last observation in
+``infos[i]["terminal_observation"]``, as SB3's ``DummyVecEnv`` gives them; the new episode's
+first info is in ``reset_infos[i]``. That is Gymnasium's SAME_STEP autoreset, whose
+``final_obs`` and ``final_info`` carry the ended episode. The observations are the one copy made
 here: the client's arrays are read-only views of the reply, and torch wants writable ones.
 """
 
@@ -39,7 +41,8 @@ class TrackVecEnv(VecEnv):  # type: ignore[misc]
 
     def reset(self) -> npt.NDArray[np.float32]:
         seeds = None if all(s is None for s in self._seeds) else [int(s or 0) for s in self._seeds]
-        obs, _ = self.venv.reset(seed=seeds)
+        obs, info = self.venv.reset(seed=seeds)
+        self.reset_infos = [_env_info(info, i) for i in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
         return obs.copy()
@@ -56,15 +59,17 @@ class TrackVecEnv(VecEnv):  # type: ignore[misc]
             raise RuntimeError("step_wait called before step_async")
         obs, reward, terminated, truncated, info = self.venv.step_wait()
         dones = terminated | truncated
-        final_mask = info["_final_obs"]
-        final_obs = info["final_obs"]
+        ended = info["_final_info"]
+        final = info["final_info"]
         infos: list[dict[str, Any]] = []
         for i in range(self.num_envs):
-            d: dict[str, Any] = {"e_p": float(info["e_p"][i]), "crash": int(info["crash"][i])}
-            if dones[i]:
+            if ended[i]:
+                d = _env_info(final, i)
                 d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                if final_mask[i]:
-                    d["terminal_observation"] = final_obs[i].copy()
+                d["terminal_observation"] = info["final_obs"][i].copy()
+                self.reset_infos[i] = _env_info(info, i)
+            else:
+                d = _env_info(info, i)
             infos.append(d)
         return obs.copy(), reward.copy(), dones, infos
 
@@ -89,3 +94,13 @@ class TrackVecEnv(VecEnv):  # type: ignore[misc]
         if isinstance(indices, int):
             return [indices]
         return list(indices)
+
+
+def _env_info(info: dict[str, Any], i: int) -> dict[str, Any]:
+    """Env ``i``'s row of a vector env's info, as the Python scalars SB3's loggers take."""
+    return {
+        "t": float(info["t"][i]),
+        "e_p": float(info["e_p"][i]),
+        "ref_speed": float(info["ref_speed"][i]),
+        "crash": int(info["crash"][i]),
+    }

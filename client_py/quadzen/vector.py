@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
@@ -30,11 +31,32 @@ StepReturn = tuple[
     dict[str, Any],
 ]
 
-_MODES = {
+# The server's autoreset for each mode. SAME_STEP is done here, over a server that does not
+# autoreset: the server's own same-step reset would overwrite the ending step's info (t, e_p,
+# crash, ...) with the new episode's, and ``final_info`` needs both.
+_SERVER_MODES = {
     AutoresetMode.NEXT_STEP: "next_step",
-    AutoresetMode.SAME_STEP: "same_step",
+    AutoresetMode.SAME_STEP: "disabled",
     AutoresetMode.DISABLED: "disabled",
 }
+#: The info keys of every reply, each with its ``_key`` mask.
+INFO_KEYS = ("t", "e_p", "ref_speed", "crash", "privileged", "command")
+
+
+def autoreset_mode_checked(mode: object) -> AutoresetMode:
+    """``mode`` as an ``AutoresetMode``: the enum itself, or its name or value as a string in
+    any case (``"same_step"``, ``"SAME_STEP"``, ``"SameStep"``)."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if isinstance(mode, str):
+        key = mode.strip().replace("_", "").replace("-", "").lower()
+        for m in AutoresetMode:
+            if key in (m.name.replace("_", "").lower(), m.value.lower()):
+                return m
+    names = ", ".join(f"AutoresetMode.{m.name}" for m in AutoresetMode)
+    raise InvalidArgument(
+        f"autoreset_mode={mode!r}: expected one of {names}, or its name as a string (e.g. 'same_step')"
+    )
 
 
 class TrackVectorEnv(
@@ -48,15 +70,20 @@ class TrackVectorEnv(
     Autoreset is ``NEXT_STEP`` by default (declared in ``metadata["autoreset_mode"]`` and the
     ``autoreset_mode`` attribute, as gymnasium's own vector envs do):
     the step after an episode ends resets that env, ignoring its action and returning reward 0.
-    ``autoreset_mode=AutoresetMode.SAME_STEP`` resets in the ending step and puts the last
-    observation in ``info["final_obs"]`` (mask ``info["_final_obs"]``); ``DISABLED`` leaves
-    ended envs to ``reset(options={"reset_mask": mask})``.
+    ``DISABLED`` leaves ended envs to ``reset(options={"reset_mask": mask})``.
+    ``autoreset_mode=AutoresetMode.SAME_STEP`` (or ``"same_step"``) resets in the ending step,
+    as gymnasium's ``SyncVectorEnv`` does: the step's reward and flags are the ending step's,
+    its observation and ``info`` the new episode's first, and the ended episode's last
+    observation and info are in ``info["final_obs"]`` and ``info["final_info"]`` (masks
+    ``info["_final_obs"]`` and ``info["_final_info"]``; ``final_info`` holds the keys below,
+    each with its mask). A step where some env ended costs one more request (the reset of
+    those envs).
 
     ``info`` holds arrays with one row per env: ``t``, ``e_p``, ``ref_speed``, ``crash``, ``privileged``
     (N x P, names in ``privileged_names``) and ``command`` (N x 4, the rate command applied in
     the step: c_cmd, w_des x, y, z; zero for an env reset without a step), each with its
-    ``_name`` mask as Gymnasium expects. In ``SAME_STEP`` the info of an env whose episode
-    ended describes the new episode, except ``command``: the ending step's own.
+    ``_name`` mask as Gymnasium expects. ``step()`` before the first ``reset()`` raises
+    gymnasium's ``ResetNeeded``, as the single env does.
     Returned arrays are read-only views of the server's reply: no copies on this path, which
     carries N x 35 floats a step (``np.array(obs)`` when you need to write; SB3's wrappers copy
     anyway, while torchrl's ``GymWrapper`` warns once that the array is not writable and reads it
@@ -113,7 +140,7 @@ class TrackVectorEnv(
         camera: str = "chase",
         servers: _placement.ServersArg | None = None,
     ) -> None:
-        mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        mode = autoreset_mode_checked(autoreset_mode)
         render_mode = render_mode_checked(render_mode)
         self._frame = frame_options(width, height, camera)
         make = functools.partial(
@@ -121,7 +148,7 @@ class TrackVectorEnv(
             scenario=scenario,
             overrides=overrides,
             action_mode=action_mode,
-            autoreset=_MODES[mode],
+            autoreset=_SERVER_MODES[mode],
             endpoint=endpoint,
             timeout=timeout,
             view_run=view_run,
@@ -165,6 +192,18 @@ class TrackVectorEnv(
         self.render_envs = list(render_envs)
         self._all = np.ones(num_envs, dtype=bool)
         self._same_step = mode == AutoresetMode.SAME_STEP
+        self._reset_done = False
+        if self._same_step:
+            # What a step where no episode ended reports: no final observation or info.
+            none = np.zeros(num_envs, dtype=bool)
+            none.flags.writeable = False
+            self._no_final: dict[str, Any] = {
+                "final_obs": np.zeros((num_envs, self.single_observation_space.shape[0]), np.float32),
+                "_final_obs": none,
+                "final_info": {},
+                "_final_info": none,
+            }
+            self._no_final["final_obs"].flags.writeable = False
 
     def _sharded(
         self,
@@ -228,9 +267,10 @@ class TrackVectorEnv(
         width, height, camera = self._frame
         return tuple(self._handle.render(i, width, height, camera) for i in self.render_envs)
 
-    def _info(self, r: _wire.BatchReply) -> dict[str, Any]:
-        every = self._all
-        info: dict[str, Any] = {
+    def _info(self, r: _wire.BatchReply, mask: npt.NDArray[np.bool_] | None = None) -> dict[str, Any]:
+        """The reply's info columns, each with its mask (every env unless ``mask``)."""
+        every = self._all if mask is None else mask
+        return {
             "t": r.t,
             "e_p": r.e_p,
             "ref_speed": r.ref_speed,
@@ -244,10 +284,6 @@ class TrackVectorEnv(
             "_privileged": every,
             "_command": every,
         }
-        if self._same_step:
-            info["final_obs"] = r.final_obs
-            info["_final_obs"] = r.final_mask
-        return info
 
     def reset(
         self, *, seed: int | Sequence[int] | None = None, options: dict[str, Any] | None = None
@@ -258,10 +294,11 @@ class TrackVectorEnv(
         super().reset(seed=base)
         mask = None if options is None else options.get("reset_mask")
         r = self._handle.reset(seeds, mask)
+        self._reset_done = True
         return r.obs, self._info(r)
 
     def step(self, actions: npt.ArrayLike) -> StepReturn:
-        if self._pending is not None:
+        if self._pending is not None or not self._reset_done:
             self._idle("step()")
         return self._result(self._handle.step(actions))
 
@@ -285,9 +322,31 @@ class TrackVectorEnv(
     def _idle(self, call: str) -> None:
         if self._pending is not None:
             raise QuadzenError(f"{call} between step_async() and step_wait(): call step_wait() first")
+        if call.startswith("step") and not self._reset_done:
+            if self._handle.closed:
+                self._handle.check_open(call.removesuffix("()"))
+            raise ResetNeeded(f"{call} before reset(): reset the vector env first, as for the single env")
 
     def _result(self, r: _wire.BatchReply) -> StepReturn:
-        return r.obs, r.reward, r.terminated, r.truncated, self._info(r)
+        if not self._same_step:
+            return r.obs, r.reward, r.terminated, r.truncated, self._info(r)
+        ended = r.terminated | r.truncated
+        if not ended.any():
+            return r.obs, r.reward, r.terminated, r.truncated, {**self._info(r), **self._no_final}
+        # SyncVectorEnv's SAME_STEP: the ended envs are reset now, in the same step; what
+        # their episode ended with goes into final_obs and final_info.
+        ended.flags.writeable = False
+        fresh = self._handle.reset(None, ended)
+        obs = _rows_replaced(r.obs, fresh.obs, ended)
+        info: dict[str, Any] = {}
+        for key in INFO_KEYS:
+            info[key] = _rows_replaced(getattr(r, key), getattr(fresh, key), ended)
+            info[f"_{key}"] = self._all
+        info["final_obs"] = r.obs
+        info["_final_obs"] = ended
+        info["final_info"] = self._info(r, ended)
+        info["_final_info"] = ended
+        return obs, r.reward, r.terminated, r.truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._pending is not None:
@@ -297,3 +356,13 @@ class TrackVectorEnv(
                 pending.wait()
         self._handle.close()
         self._release()
+
+
+def _rows_replaced(
+    old: npt.NDArray[Any], new: npt.NDArray[Any], rows: npt.NDArray[np.bool_]
+) -> npt.NDArray[Any]:
+    """``old`` with the ``rows`` of ``new``, as a new read-only array (like the reply's own)."""
+    out = old.copy()
+    out[rows] = new[rows]
+    out.flags.writeable = False
+    return out

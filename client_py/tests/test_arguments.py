@@ -8,19 +8,22 @@ import contextlib
 import inspect
 import json
 import math
+import re
 import warnings
 from collections.abc import Iterator
 from types import SimpleNamespace
 from typing import Any, cast
 
+import gymnasium
 import numpy as np
 import pytest
+from gymnasium.vector import AutoresetMode
 
-from quadzen import _checks, _handle, _wire
+from quadzen import _checks, _handle, _transport, _wire
 from quadzen._handle import merged_overrides
 from quadzen._transport import Connection, PendingReply
 from quadzen.env import TrackEnv
-from quadzen.errors import InvalidArgument, InvalidArgumentType, QuadzenError
+from quadzen.errors import EnvClosed, InvalidArgument, InvalidArgumentType, QuadzenError, ServerUnavailable
 from quadzen.vector import TrackVectorEnv
 
 HANDLE = 7
@@ -74,6 +77,8 @@ class FakeConnection:
         self.recordings_dir = None
         self.requests: list[tuple[str, bytes]] = []
         self.linked: list[str | None] = []
+        #: Replies to give, in order, per operation (then ``Sent`` again).
+        self.replies: dict[str, list[bytes]] = {}
 
     def link(self, server_id: str | None = None) -> FakeConnection:
         """The fake is its own link to whichever server is asked for."""
@@ -89,6 +94,8 @@ class FakeConnection:
             return b"make reply"
         if op == "close":
             return b"\x01"
+        if self.replies.get(op):
+            return self.replies[op].pop(0)
         raise Sent(op)
 
     def send(self, op: str, payload: bytes) -> PendingReply:
@@ -127,6 +134,36 @@ def track_env(fake: FakeConnection, **kwargs: Any) -> TrackEnv:
 
 def vector_env(fake: FakeConnection, num_envs: int = 3, **kwargs: Any) -> TrackVectorEnv:
     return TrackVectorEnv(num_envs, "circle", connection=as_connection(fake), **kwargs)
+
+
+def batch_reply(num_envs: int, **columns: Any) -> bytes:
+    """A reply of ``num_envs`` envs of SPEC's observation: zeros, but for ``columns``."""
+    d = len(SPEC.observation.names)
+    values: dict[str, Any] = {
+        "obs": [0.0] * (num_envs * d),
+        "reward": [0.0] * num_envs,
+        "terminated": [0] * num_envs,
+        "truncated": [0] * num_envs,
+        "t": [0.0] * num_envs,
+        "e_p": [0.0] * num_envs,
+        "ref_speed": [0.0] * num_envs,
+        "crash": [0] * num_envs,
+        "privileged": [0.0] * num_envs,
+        "command": [0.0] * (4 * num_envs),
+        "final_obs": [],
+        "final_mask": [],
+        "reset_mask": [0] * num_envs,
+    }
+    values.update(columns)
+    return _wire.encode("BatchReply", num_envs=num_envs, obs_len=d, **values)
+
+
+def reset_vector_env(fake: FakeConnection, num_envs: int = 3, **kwargs: Any) -> TrackVectorEnv:
+    """A vector env past its first reset, the fake's reply to which is all zeros."""
+    envs = vector_env(fake, num_envs, **kwargs)
+    fake.replies["reset"] = [batch_reply(num_envs, reset_mask=[1] * num_envs)]
+    envs.reset()
+    return envs
 
 
 # ---- overrides ------------------------------------------------------------------------------
@@ -389,7 +426,7 @@ def test_a_finite_action_outside_float32_is_named_not_sent_as_inf(
         ),
     ):
         env.step(np.array([0.0, 0.0, 1e39, 0.0]))
-    envs = vector_env(conn, num_envs=3)
+    envs = reset_vector_env(conn, num_envs=3)
     bad = np.zeros((3, 4))
     bad[1, 3] = -1e39
     with (
@@ -399,7 +436,7 @@ def test_a_finite_action_outside_float32_is_named_not_sent_as_inf(
         envs.step(bad)
     with pytest.raises(InvalidArgument, match=r"env 2, element 0 = 1e\+300"):
         envs.step(np.array([0.0] * 8 + [1e300, 0.0, 0.0, 0.0], dtype=np.longdouble))
-    assert conn.ops() == ["make", "make"]
+    assert conn.ops() == ["make", "make", "reset"]
     # In range, a float64 action is cast and sent; NaN and inf are the server's to name.
     with pytest.raises(Sent):
         envs.step(np.full((3, 4), 3e38))
@@ -420,13 +457,143 @@ def test_a_finite_action_outside_float32_is_named_not_sent_as_inf(
 
 def test_wrong_action_shapes_and_dtypes_are_typed(conn: FakeConnection) -> None:
     env = track_env(conn)
-    with pytest.raises(InvalidArgument, match=r"^action shape \(3,\) does not fit 1 envs x 4"):
-        env.step(np.zeros(3, np.float32))
+    for shape in [(3,), (1, 4), (2, 2), ()]:
+        with pytest.raises(
+            InvalidArgument, match=rf"^action shape {re.escape(str(shape))}: this env takes one"
+        ):
+            env.step(np.zeros(shape, np.float32))
     with pytest.raises(InvalidArgumentType, match=r"^action must hold real numbers, got dtype <U1"):
         env.step(np.array(["a", "b", "c", "d"]))
+    # A string is no action of the wrong shape: the type is named, not the shape.
+    for bad in ["0 0 0 0", "a", b"\x00\x00\x00\x00", None, {"a": 1}]:
+        with pytest.raises(InvalidArgumentType, match=r"^action must hold real numbers"):
+            env.step(bad)  # type: ignore[arg-type]
     with pytest.raises(InvalidArgumentType, match="dtype complex128"):
         env.step(np.zeros(4, complex))
-    assert conn.ops() == ["make"]
+    envs = reset_vector_env(conn, num_envs=2)
+    with pytest.raises(InvalidArgumentType, match=r"^action must hold real numbers, got dtype <U"):
+        envs.step("0 0 0 0")
+    with pytest.raises(InvalidArgument, match=r"^action shape \(1, 4\) does not fit 2 envs x 4"):
+        envs.step(np.zeros((1, 4), np.float32))
+    assert conn.ops() == ["make", "make", "reset"]
+
+
+def test_the_vector_env_needs_a_reset_before_its_first_step(conn: FakeConnection) -> None:
+    envs = vector_env(conn, num_envs=2)
+    zeros = np.zeros((2, 4), np.float32)
+    for call in (lambda: envs.step(zeros), lambda: envs.step_async(zeros)):
+        with pytest.raises(gymnasium.error.ResetNeeded, match=r"^step(_async)?\(\) before reset\(\)"):
+            call()
+    assert conn.ops() == ["make"], "nothing was sent"
+    conn.replies["reset"] = [batch_reply(2, reset_mask=[1, 1])]
+    envs.reset()
+    with pytest.raises(Sent):
+        envs.step(zeros)
+
+
+def test_calls_after_close_say_the_env_is_closed(conn: FakeConnection) -> None:
+    env = track_env(conn)
+    envs = reset_vector_env(conn, num_envs=2)
+    never_reset = vector_env(conn, num_envs=2)
+    for e in (env, envs, never_reset):
+        e.close()
+    for call in (
+        lambda: env.step(np.zeros(4, np.float32)),
+        lambda: env.reset(),
+        lambda: envs.step(np.zeros((2, 4), np.float32)),
+        lambda: envs.step_async(np.zeros((2, 4), np.float32)),
+        lambda: envs.reset(),
+        lambda: never_reset.step(np.zeros((2, 4), np.float32)),
+    ):
+        with pytest.raises(
+            EnvClosed, match=r"^(step|reset|step_async): this env is closed \(close\(\) was called\)"
+        ):
+            call()
+    assert issubclass(EnvClosed, gymnasium.error.ClosedEnvironmentError)
+    assert issubclass(EnvClosed, QuadzenError)
+
+
+@pytest.mark.parametrize(
+    ("given", "mode"),
+    [
+        ("same_step", AutoresetMode.SAME_STEP),
+        ("SAME_STEP", AutoresetMode.SAME_STEP),
+        ("SameStep", AutoresetMode.SAME_STEP),
+        ("next-step", AutoresetMode.NEXT_STEP),
+        ("Disabled", AutoresetMode.DISABLED),
+        (AutoresetMode.DISABLED, AutoresetMode.DISABLED),
+    ],
+)
+def test_autoreset_mode_takes_the_enum_or_its_name(
+    conn: FakeConnection, given: Any, mode: AutoresetMode
+) -> None:
+    envs = vector_env(conn, num_envs=2, autoreset_mode=given)
+    assert envs.autoreset_mode is mode and envs.metadata["autoreset_mode"] is mode
+
+
+@pytest.mark.parametrize("bad", ["sometimes", "", 1, None])
+def test_a_bad_autoreset_mode_lists_the_modes(conn: FakeConnection, bad: Any) -> None:
+    with pytest.raises(
+        InvalidArgument,
+        match=r"autoreset_mode=.*: expected one of AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, "
+        r"AutoresetMode.DISABLED, or its name as a string",
+    ):
+        vector_env(conn, num_envs=2, autoreset_mode=bad)
+    assert conn.ops() == []
+
+
+@pytest.mark.parametrize(
+    "bad", ["localhost:7447", "127.0.0.1:7447", "tcp:127.0.0.1:7447", "tcp://host:7447", "", "TCP/x"]
+)
+def test_an_endpoint_without_its_protocol_is_refused_before_a_session_opens(
+    bad: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def never(*args: object) -> None:
+        raise AssertionError("no session may open for a malformed endpoint")
+
+    monkeypatch.setattr(_transport.zenoh, "open", never)
+    with pytest.raises(
+        InvalidArgument, match=r"is not of the form <protocol>/<address>, e\.g\. 'tcp/127\.0\.0\.1:7447'"
+    ):
+        Connection(bad)
+    if bad:  # an empty endpoint= means the default one, as None does
+        with pytest.raises(InvalidArgument, match=r"is not of the form <protocol>/<address>"):
+            TrackEnv("circle", endpoint=bad)
+    with pytest.raises(InvalidArgumentType, match="endpoint must be a string"):
+        Connection(7447)  # type: ignore[arg-type]
+
+
+def test_a_bare_host_and_port_gets_the_tcp_spelling_to_use() -> None:
+    with pytest.raises(InvalidArgument, match=r"did you mean 'tcp/localhost:7447'\?"):
+        _transport.check_endpoint("localhost:7447")
+    for good in [
+        "tcp/127.0.0.1:7447",
+        "tls/host:7447",
+        "udp/[::1]:7447",
+        "unixsock-stream//tmp/q.sock",
+        "quic/h:1#iface=lo",
+    ]:
+        assert _transport.check_endpoint(good) == good
+
+
+@pytest.mark.parametrize("kind", ["missing", "directory", "not executable"])
+def test_a_quadzen_server_that_is_no_program_names_the_variable(
+    kind: str, tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    target = tmp_path / "quadzen"
+    if kind == "directory":
+        target.mkdir()
+    elif kind == "not executable":
+        target.write_text("")
+    monkeypatch.setenv("QUADZEN_SERVER", str(target))
+    why = {"missing": "does not exist", "directory": "is a directory", "not executable": "is not executable"}[
+        kind
+    ]
+    with pytest.raises(
+        ServerUnavailable,
+        match=rf"^\$QUADZEN_SERVER='.*quadzen' {why}: point it at the quadzen server binary",
+    ):
+        _transport._server_binary()
 
 
 # ---- the error classes ----------------------------------------------------------------------
