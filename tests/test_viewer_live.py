@@ -8,6 +8,8 @@ reader counts the file's rows per entity."""
 
 from __future__ import annotations
 
+import contextlib
+import json
 import os
 import signal
 import subprocess
@@ -28,7 +30,7 @@ import quadzen
 from quadzen import _viewer
 from quadzen.env import TrackEnv
 
-from conftest import free_port
+from conftest import Server, free_port
 
 VEHICLE = "/world/circle/live/vehicle"
 
@@ -316,3 +318,110 @@ def test_the_viewer_is_chosen_by_display_and_environment(monkeypatch: pytest.Mon
     monkeypatch.setenv("QUADZEN_VIEWER_PORT", "70000")
     with pytest.raises(ValueError, match="QUADZEN_VIEWER_PORT"):
         _viewer.viewer_url()
+
+
+# -- who stops the viewer ------------------------------------------------------------------
+
+# A script that makes what starts a viewer, prints the viewer's pid, and ends as it is told:
+# "exit" (a normal exit), "kill" (SIGKILL, no exit handler runs) or "check_env" (gymnasium's
+# checker with its defaults, which makes the env again with render_mode="human").
+OWNER_SCRIPT = """
+import json, os, signal, sys
+import gymnasium
+from gymnasium.utils.env_checker import check_env
+import quadzen
+from quadzen import _viewer
+
+endpoint, how = sys.argv[1], sys.argv[2]
+if how == "check_env":
+    env = gymnasium.make("quadzen/Track-v0", scenario="hover", endpoint=endpoint)
+    check_env(env)
+    env.close()
+else:
+    env = gymnasium.make("quadzen/Track-v0", scenario="hover", endpoint=endpoint, render_mode="human")
+    env.reset(seed=0)
+    env.close()
+viewer = _viewer.started_viewer()
+assert viewer is not None and viewer.poll() is None, "a viewer was started and runs"
+print(json.dumps({"viewer": viewer.pid}), flush=True)
+if how == "kill":
+    os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def _run_owner(tmp_path: Path, endpoint: str, how: str, env: dict[str, str]) -> int:
+    """Runs the script to its end; the pid of the viewer it started."""
+    script = tmp_path / "owner.py"
+    script.write_text(OWNER_SCRIPT)
+    proc = subprocess.run(
+        [sys.executable, str(script), endpoint, how],
+        capture_output=True,
+        text=True,
+        timeout=90,
+        env=env,
+        check=False,
+    )
+    assert proc.returncode == (-signal.SIGKILL if how == "kill" else 0), proc.stderr[-3000:]
+    return int(json.loads(proc.stdout.strip().splitlines()[-1])["viewer"])
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.fixture
+def owner_env(tmp_path: Path) -> Iterator[dict[str, str]]:
+    """The environment of a script that starts a web viewer on free ports; any viewer still
+    alive at the end (a test that failed) is killed."""
+    env = {
+        **os.environ,
+        "QUADZEN_VIEWER_PORT": str(free_port()),
+        "QUADZEN_VIEWER_WEB_PORT": str(free_port()),
+        "QUADZEN_VIEWER": "web",
+        "QUADZEN_CACHE": str(tmp_path),
+    }
+    env.pop("QUADZEN_VIEWER_KEEP", None)
+    before = set(os.listdir("/proc"))
+    yield env
+    for entry in set(os.listdir("/proc")) - before:
+        if entry.isdigit() and any("--web-viewer-port" in a for a in _cmdline(int(entry))):
+            with contextlib.suppress(OSError):
+                os.killpg(int(entry), signal.SIGKILL)
+
+
+def _cmdline(pid: int) -> list[str]:
+    with contextlib.suppress(OSError):
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="replace").split("\0")
+    return []
+
+
+@pytest.mark.parametrize("how", ["exit", "kill", "check_env"])
+def test_a_viewer_started_by_a_script_ends_with_it(
+    server: Server, tmp_path: Path, owner_env: dict[str, str], how: str
+) -> None:
+    viewer = _run_owner(tmp_path, server.endpoint, how, owner_env)
+    wait_until("the viewer to end with the script", lambda: not _alive(viewer), timeout=10)
+    assert not _viewer._listening(int(owner_env["QUADZEN_VIEWER_PORT"]))
+
+
+def test_quadzen_viewer_keep_leaves_the_viewer_running(
+    server: Server, tmp_path: Path, owner_env: dict[str, str]
+) -> None:
+    viewer = _run_owner(tmp_path, server.endpoint, "exit", {**owner_env, "QUADZEN_VIEWER_KEEP": "1"})
+    try:
+        time.sleep(1.0)
+        assert _alive(viewer), "the viewer kept on purpose outlives its script"
+        assert _viewer._listening(int(owner_env["QUADZEN_VIEWER_PORT"]))
+    finally:
+        with contextlib.suppress(OSError):
+            os.killpg(viewer, signal.SIGKILL)
+
+
+def test_a_bad_quadzen_viewer_keep_names_the_variable(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("QUADZEN_VIEWER_KEEP", "yes")
+    with pytest.raises(ValueError, match=r"QUADZEN_VIEWER_KEEP='yes': expected 1"):
+        _viewer.keep_viewer()
