@@ -94,19 +94,18 @@ def check_endpoint(endpoint: object) -> str:
     )
 
 
-def _server_binary() -> str | None:
-    """The server binary to start, or None; a ``$QUADZEN_SERVER`` that names no program is an
-    error that says so, rather than ``Popen``'s bare ``FileNotFoundError``."""
-    binary = find_server_binary()
+def check_server_variable() -> None:
+    """A ``$QUADZEN_SERVER`` that names no program is an error that says so, before the client
+    would start it (rather than ``Popen``'s bare ``FileNotFoundError``)."""
     named = os.environ.get("QUADZEN_SERVER")
-    if binary is None or binary != named:
-        return binary
-    path = Path(binary)
+    if not named:
+        return
+    path = Path(named)
     if path.is_file() and os.access(path, os.X_OK):
-        return binary
+        return
     why = "is not executable" if path.is_file() else "is a directory" if path.is_dir() else "does not exist"
     raise ServerUnavailable(
-        f"$QUADZEN_SERVER={binary!r} {why}: point it at the quadzen server binary (`make build` "
+        f"$QUADZEN_SERVER={named!r} {why}: point it at the quadzen server binary (`make build` "
         "writes target/release/quadzen), or unset it to use `quadzen` on PATH"
     )
 
@@ -382,7 +381,8 @@ class Connection:
                     f"became ready there; servers seen: {', '.join(seen) or 'none'}"
                 )
             return session
-        binary = _server_binary()
+        check_server_variable()
+        binary = find_server_binary()
         if binary is None:
             raise ServerUnavailable(
                 f"no server at {self.endpoint}, and no `quadzen` binary to start one: set $QUADZEN_SERVER, "

@@ -593,7 +593,7 @@ def test_a_quadzen_server_that_is_no_program_names_the_variable(
         ServerUnavailable,
         match=rf"^\$QUADZEN_SERVER='.*quadzen' {why}: point it at the quadzen server binary",
     ):
-        _transport._server_binary()
+        _transport.check_server_variable()
 
 
 # ---- the error classes ----------------------------------------------------------------------
