@@ -148,10 +148,11 @@ def test_same_step_autoreset_puts_the_last_observation_in_info(
     envs.close()
 
 
-# The hover at full thrust down: ctbr's collective -1 is zero thrust, so the vehicle falls
-# and hits the ground (Crash.GROUND) after about 0.7 s; a zero action hovers on.
+# The hover in ctbr mode: a collective of -1 is zero thrust, so the vehicle falls and hits the
+# ground (Crash.GROUND) after about 0.73 s; -0.5 is near the hover thrust, and flies on for
+# seconds before it drifts 2 m away.
 FALL = np.array([-1.0, 0.0, 0.0, 0.0], np.float32)
-HOVER = np.zeros(4, np.float32)
+HOVER = np.array([-0.5, 0.0, 0.0, 0.0], np.float32)
 
 
 def crashing_actions(n: int) -> np.ndarray:

@@ -52,7 +52,7 @@ def test_a_crash_reaches_sb3_at_done_as_dummy_vec_env_reports_it(
     for venv in (ours, theirs):
         venv.seed(11)
     np.testing.assert_array_equal(ours.reset(), theirs.reset())
-    actions = np.zeros((n, 4), np.float32)
+    actions = np.tile(np.array([-0.5, 0.0, 0.0, 0.0], np.float32), (n, 1))  # near hover thrust
     actions[0] = FALL
     for _ in range(120):
         obs, reward, dones, infos = ours.step(actions)
