@@ -332,13 +332,14 @@ from gymnasium.utils.env_checker import check_env
 import quadzen
 from quadzen import _viewer
 
-endpoint, how = sys.argv[1], sys.argv[2]
+endpoint, server_id, how = sys.argv[1:4]
+where = {"endpoint": endpoint, "server_id": server_id}
 if how == "check_env":
-    env = gymnasium.make("quadzen/Track-v0", scenario="hover", endpoint=endpoint)
+    env = gymnasium.make("quadzen/Track-v0", scenario="hover", **where)
     check_env(env)
     env.close()
 else:
-    env = gymnasium.make("quadzen/Track-v0", scenario="hover", endpoint=endpoint, render_mode="human")
+    env = gymnasium.make("quadzen/Track-v0", scenario="hover", render_mode="human", **where)
     env.reset(seed=0)
     env.close()
 viewer = _viewer.started_viewer()
@@ -349,12 +350,12 @@ if how == "kill":
 """
 
 
-def _run_owner(tmp_path: Path, endpoint: str, how: str, env: dict[str, str]) -> int:
+def _run_owner(tmp_path: Path, server: Server, how: str, env: dict[str, str]) -> int:
     """Runs the script to its end; the pid of the viewer it started."""
     script = tmp_path / "owner.py"
     script.write_text(OWNER_SCRIPT)
     proc = subprocess.run(
-        [sys.executable, str(script), endpoint, how],
+        [sys.executable, str(script), server.endpoint, server.server_id, how],
         capture_output=True,
         text=True,
         timeout=90,
@@ -403,7 +404,7 @@ def _cmdline(pid: int) -> list[str]:
 def test_a_viewer_started_by_a_script_ends_with_it(
     server: Server, tmp_path: Path, owner_env: dict[str, str], how: str
 ) -> None:
-    viewer = _run_owner(tmp_path, server.endpoint, how, owner_env)
+    viewer = _run_owner(tmp_path, server, how, owner_env)
     wait_until("the viewer to end with the script", lambda: not _alive(viewer), timeout=10)
     assert not _viewer._listening(int(owner_env["QUADZEN_VIEWER_PORT"]))
 
@@ -411,7 +412,7 @@ def test_a_viewer_started_by_a_script_ends_with_it(
 def test_quadzen_viewer_keep_leaves_the_viewer_running(
     server: Server, tmp_path: Path, owner_env: dict[str, str]
 ) -> None:
-    viewer = _run_owner(tmp_path, server.endpoint, "exit", {**owner_env, "QUADZEN_VIEWER_KEEP": "1"})
+    viewer = _run_owner(tmp_path, server, "exit", {**owner_env, "QUADZEN_VIEWER_KEEP": "1"})
     try:
         time.sleep(1.0)
         assert _alive(viewer), "the viewer kept on purpose outlives its script"
