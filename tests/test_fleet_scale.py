@@ -50,7 +50,10 @@ def test_a_vector_env_over_sixteen_servers_steps_as_one_server_does(router: str)
             sx, sy = one.step(a), many.step(a)
             for u, v in zip(sx[:4], sy[:4], strict=True):
                 assert np.array_equal(u, v)
-            assert all(np.array_equal(sx[4][k], sy[4][k]) for k in sx[4])
+            assert sx[4].keys() == sy[4].keys()
+            assert all(np.array_equal(sx[4][k], sy[4][k]) for k in sx[4] if k != "final_info")
+            fx, fy = sx[4]["final_info"], sy[4]["final_info"]  # SAME_STEP's ended episodes
+            assert fx.keys() == fy.keys() and all(np.array_equal(fx[k], fy[k]) for k in fx)
             ends += int(sx[2].sum() + sx[3].sum())
         assert ends >= K * PER, ends  # every env ended at least once: the autoreset path ran
         one.close()
