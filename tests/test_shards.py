@@ -41,13 +41,24 @@ def fleet(router: str) -> Iterator[tuple[str, list[Server]]]:
             s.kill()
 
 
+def _arrays(info: dict[str, Any], prefix: str = "") -> dict[str, npt.NDArray[Any]]:
+    """``info``'s arrays as copies, SAME_STEP's ``final_info`` flattened into ``final_info.<key>``."""
+    out: dict[str, npt.NDArray[Any]] = {}
+    for k, v in info.items():
+        if isinstance(v, dict):
+            out.update(_arrays(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = np.array(v)
+    return out
+
+
 def rollout(envs: TrackVectorEnv, steps: int, seed: int) -> list[dict[str, npt.NDArray[Any]]]:
     """Every array a run returns, step by step, from actions that depend on the step only: it
     starts from the make's seed, resets every env with ``seed`` a third of the way, and some
     envs (across the shards' boundary) two thirds of the way."""
     rng = np.random.default_rng(seed)
     obs, info = envs.reset()
-    out = [{"obs": np.array(obs), **{k: np.array(v) for k, v in info.items()}}]
+    out = [{"obs": np.array(obs), **_arrays(info)}]
     for t in range(steps):
         actions = rng.uniform(-1, 1, size=(envs.num_envs, 4)).astype(np.float32)
         if t in (steps // 3, 2 * steps // 3):
@@ -55,7 +66,7 @@ def rollout(envs: TrackVectorEnv, steps: int, seed: int) -> list[dict[str, npt.N
                 obs, info = envs.reset(seed=seed)
             else:
                 obs, info = envs.reset(options={"reset_mask": np.arange(envs.num_envs) % 3 == 0})
-            out.append({"obs": np.array(obs), **{k: np.array(v) for k, v in info.items()}})
+            out.append({"obs": np.array(obs), **_arrays(info)})
         obs, rew, term, trunc, info = envs.step(actions)
         out.append(
             {
@@ -63,12 +74,12 @@ def rollout(envs: TrackVectorEnv, steps: int, seed: int) -> list[dict[str, npt.N
                 "rew": np.array(rew),
                 "term": np.array(term),
                 "trunc": np.array(trunc),
-                **{k: np.array(v) for k, v in info.items()},
+                **_arrays(info),
             }
         )
         if envs.autoreset_mode == AutoresetMode.DISABLED and (term | trunc).any():
             obs, info = envs.reset(options={"reset_mask": term | trunc})
-            out.append({"obs": np.array(obs), **{k: np.array(v) for k, v in info.items()}})
+            out.append({"obs": np.array(obs), **_arrays(info)})
     return out
 
 
