@@ -17,7 +17,7 @@ VPY := $(VENV)/bin/python
 # The client and the end-to-end tests use this build of the server.
 export QUADZEN_SERVER ?= $(BIN)
 
-.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench bench-rotorpy bench-memory mutants fmt vectors clean-cache
+.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools wheel bench bench-rotorpy bench-memory mutants fmt vectors clean-cache
 
 all: build
 
@@ -65,10 +65,25 @@ py-env: $(VPY)
 py-lint: py-env
 	cd client_py && $(VENV)/bin/ruff check . ../tests
 	cd client_py && $(VENV)/bin/ruff format --check . ../tests
-	cd client_py && $(VENV)/bin/mypy quadzen examples
+	cd client_py && $(VENV)/bin/mypy quadzen examples _quadzen_gymnasium.py
 
-py-test: build py-env test-tools
-	$(VPY) -m pytest -q -p no:cacheprovider client_py/tests tests
+# tests/test_wheel.py installs the wheel `make wheel` just built into a fresh venv.
+py-test: build py-env test-tools wheel
+	QUADZEN_WHEEL_DIR="$(abspath $(DIST))" $(VPY) -m pytest -q -p no:cacheprovider client_py/tests tests
+
+# The wheel (the Python package with the server binary inside; pyproject.toml) and the sdist,
+# into dist/. maturin runs cargo with the same target dir and release profile as `make build`,
+# so after it only the binary is linked again (stripped); nothing is compiled twice.
+DIST ?= dist
+MATURIN := $(VENV)/bin/maturin
+
+$(MATURIN): $(VPY)
+	$(VPY) -m pip install -q "maturin==1.16.0"
+
+wheel: build $(MATURIN)
+	rm -f $(DIST)/quadzen-*.whl $(DIST)/quadzen-*.tar.gz
+	$(MATURIN) build --release --quiet --out $(DIST)
+	$(MATURIN) sdist --out $(DIST)
 
 # The end-to-end tests make TLS certificates (openssl) and read listening sockets (ss).
 test-tools:

@@ -32,9 +32,9 @@ node and the rerun viewer).
 from __future__ import annotations
 
 import os
+from importlib import metadata
 
-from gymnasium.envs.registration import register, registry
-
+import _quadzen_gymnasium
 from quadzen import security
 from quadzen._transport import DEFAULT_ENDPOINT, Connection, ZenohConfig, find_server_binary
 from quadzen.codes import Crash
@@ -97,7 +97,12 @@ __all__ = [
     "servers",
 ]
 
-__version__ = "0.1.0"
+# The installed distribution's version: the wheel's comes from the workspace's Cargo.toml, as does
+# the server's `quadzen --version`; tests/test_packaging.py keeps client_py/pyproject.toml's equal.
+try:
+    __version__ = metadata.version("quadzen")
+except metadata.PackageNotFoundError:  # imported from a checkout without installing it
+    __version__ = "0+unknown"
 
 
 def connect(
@@ -128,9 +133,6 @@ def connect(
     )
 
 
-if "quadzen/Track-v0" not in registry:
-    register(
-        id="quadzen/Track-v0",
-        entry_point="quadzen.env:TrackEnv",
-        vector_entry_point="quadzen.vector:TrackVectorEnv",
-    )
+# The ids live outside this package so that an installed wheel can register them in processes
+# that never import quadzen (_quadzen_gymnasium.py says how).
+_quadzen_gymnasium.register_envs()

@@ -16,9 +16,12 @@ import os
 import re
 import shutil
 import subprocess
+import sys
+import sysconfig
 import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
+from importlib import metadata
 from pathlib import Path
 
 #: Seconds the embedded server waits after its last client leaves before it exits;
@@ -35,25 +38,80 @@ def cache_dir() -> Path:
 
 
 def find_server_binary() -> str | None:
-    """``$QUADZEN_SERVER``, then ``quadzen`` on PATH, then this repository's build."""
+    """The server binary a client starts: ``$QUADZEN_SERVER``; else, for a package installed from
+    the wheel, the binary that wheel installed beside it (and no other, so a wheel never starts
+    another build's binary); else the ``quadzen`` in this interpreter's scripts directory (found
+    whether or not its environment is activated), then on PATH; and only in a source checkout,
+    that checkout's build (``$CARGO_TARGET_DIR``, ``~/.cache/quadzen/target``, ``target/``).
+    ``None`` if there is none; ``missing_binary_hint()`` then says what to do."""
     env = os.environ.get("QUADZEN_SERVER")
     if env:
         return env
+    bundled = wheel_binary()
+    if bundled is not None:
+        return str(bundled) if _executable(bundled) else None
+    for d in (Path(sysconfig.get_path("scripts")), Path(sys.executable).parent):
+        if _executable(d / "quadzen"):
+            return str(d / "quadzen")
     on_path = shutil.which("quadzen")
     if on_path:
         return on_path
-    repo = Path(__file__).resolve().parents[2]
+    repo = source_checkout()
+    if repo is None:
+        return None
     targets = [
         os.environ.get("CARGO_TARGET_DIR"),
         str(Path.home() / ".cache/quadzen/target"),
         str(repo / "target"),
     ]
     for t in targets:
-        if t:
-            candidate = Path(t) / "release" / "quadzen"
-            if candidate.is_file() and os.access(candidate, os.X_OK):
-                return str(candidate)
+        if t and _executable(Path(t) / "release" / "quadzen"):
+            return str(Path(t) / "release" / "quadzen")
     return None
+
+
+def wheel_binary() -> Path | None:
+    """Where the wheel that installed this package put the server binary (its RECORD lists it),
+    whether or not the file is still there; ``None`` for a package not installed from the wheel
+    (a source checkout's editable install lists no binary)."""
+    try:
+        dist = metadata.distribution("quadzen")
+    except metadata.PackageNotFoundError:
+        return None
+    # Another installation of quadzen earlier on sys.path would not be this package.
+    if (
+        Path(str(dist.locate_file("quadzen/__init__.py"))).resolve()
+        != Path(__file__).resolve().parent / "__init__.py"
+    ):
+        return None
+    for f in dist.files or []:
+        if f.name in ("quadzen", "quadzen.exe") and f.parent.name in ("bin", "Scripts"):
+            return Path(str(dist.locate_file(f))).resolve()
+    return None
+
+
+def source_checkout() -> Path | None:
+    """The repository root when this package is imported from a source checkout
+    (``<repo>/client_py/quadzen``), else ``None``: only a checkout may use a cargo build."""
+    repo = Path(__file__).resolve().parents[2]
+    if (repo / "Cargo.toml").is_file() and (repo / "server" / "node").is_dir():
+        return repo
+    return None
+
+
+def missing_binary_hint() -> str:
+    """What to do when ``find_server_binary()`` found nothing."""
+    bundled = wheel_binary()
+    if bundled is not None:
+        return (
+            f"this quadzen was installed from a wheel whose server binary {bundled} is missing or not "
+            "executable: reinstall it (`pip install --force-reinstall quadzen-*.whl`), or set $QUADZEN_SERVER"
+        )
+    return "set $QUADZEN_SERVER, put `quadzen` on PATH, or build it with `make build`"
+
+
+def _executable(path: Path) -> bool:
+    return path.is_file() and os.access(path, os.X_OK)
 
 
 def build_id(binary: str) -> str | None:

@@ -348,8 +348,8 @@ class Connection:
         binary = find_server_binary()
         if binary is None:
             raise ServerUnavailable(
-                f"no server at {self.endpoint}, and no `quadzen` binary to start one: set $QUADZEN_SERVER, "
-                "put `quadzen` on PATH, or build it with `make build`"
+                f"no server at {self.endpoint}, and no `quadzen` binary to start one: "
+                f"{_embedded.missing_binary_hint()}"
             )
         wait = max(self.timeout, 10.0)
         try:
