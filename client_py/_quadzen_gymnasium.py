@@ -39,7 +39,9 @@ def register_envs() -> None:
 
     for spec in ENVS:
         if spec["id"] not in registry:
-            register(id=spec["id"], entry_point=spec["entry_point"], vector_entry_point=spec["vector_entry_point"])
+            register(
+                id=spec["id"], entry_point=spec["entry_point"], vector_entry_point=spec["vector_entry_point"]
+            )
 
 
 class _RegisterAfter:
