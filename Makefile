@@ -72,17 +72,23 @@ py-test: build py-env test-tools wheel
 	QUADZEN_WHEEL_DIR="$(abspath $(DIST))" $(VPY) -m pytest -q -p no:cacheprovider client_py/tests tests
 
 # The wheel (the Python package with the server binary inside; pyproject.toml) and the sdist,
-# into dist/. maturin runs cargo with the same target dir and release profile as `make build`,
-# so after it only the binary is linked again (stripped); nothing is compiled twice.
+# into dist/. maturin runs cargo with the same target dir, profile and flags as `make build`, so
+# it compiles nothing; the binary is stripped in the packed wheel rather than by maturin, whose
+# `strip` is a rustc flag that would compile the node crate a second time (docs/benchmarks.md).
 DIST ?= dist
 MATURIN := $(VENV)/bin/maturin
+WHEEL_TMP := $(QUADZEN_CACHE)/wheel-build
 
 $(MATURIN): $(VPY)
 	$(VPY) -m pip install -q "maturin==1.16.0"
 
 wheel: build $(MATURIN)
-	rm -f $(DIST)/quadzen-*.whl $(DIST)/quadzen-*.tar.gz
-	$(MATURIN) build --release --quiet --out $(DIST)
+	rm -rf $(DIST)/quadzen-*.whl $(DIST)/quadzen-*.tar.gz "$(WHEEL_TMP)"
+	mkdir -p $(DIST)
+	$(MATURIN) build --release --strip false --compression-method stored --quiet --out "$(WHEEL_TMP)"
+	$(VPY) -m wheel unpack "$(WHEEL_TMP)"/quadzen-*.whl -d "$(WHEEL_TMP)/unpacked"
+	strip "$(WHEEL_TMP)"/unpacked/quadzen-*/quadzen-*.data/scripts/quadzen
+	$(VPY) -m wheel pack "$(WHEEL_TMP)"/unpacked/quadzen-* -d $(DIST)
 	$(MATURIN) sdist --out $(DIST)
 
 # The end-to-end tests make TLS certificates (openssl) and read listening sockets (ss).
