@@ -93,13 +93,15 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Installed]:
     venv, home, work = tmp / "venv", tmp / "home", tmp / "work"
     home.mkdir()
     work.mkdir()
-    # pip's cache keeps the install to seconds; it is the only thing taken from the real HOME.
-    pip_cache = os.environ.get("PIP_CACHE_DIR") or str(Path.home() / ".cache" / "pip")
+    # pip's cache keeps the install to seconds; it and pip's and TLS's settings are all the
+    # install takes from the caller's environment.
+    pip_env = {k: v for k, v in os.environ.items() if k.startswith(("PIP_", "SSL_CERT", "REQUESTS_CA"))}
+    pip_env.setdefault("PIP_CACHE_DIR", str(Path.home() / ".cache" / "pip"))
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     subprocess.run(
         [sys.executable, "-m", "pip", "--python", str(venv / "bin" / "python"), "install", "-q",
          "--disable-pip-version-check", str(wheel)],
-        check=True, cwd=work, env={"PATH": "/usr/bin:/bin", "HOME": str(home), "PIP_CACHE_DIR": pip_cache},
+        check=True, cwd=work, env={**pip_env, "PATH": "/usr/bin:/bin", "HOME": str(home)},
     )  # fmt: skip
     marker = tmp / "decoys-called"
     decoys = [tmp / "decoy-target" / "release", home / ".cache/quadzen/target/release", tmp / "decoy-bin"]
