@@ -80,7 +80,7 @@ MATURIN := $(VENV)/bin/maturin
 WHEEL_TMP := $(QUADZEN_CACHE)/wheel-build
 
 $(MATURIN): $(VPY)
-	$(VPY) -m pip install -q "maturin==1.16.0"
+	$(VPY) -m pip install -q "maturin==1.16.0" wheel
 
 wheel: build $(MATURIN)
 	rm -rf $(DIST)/quadzen-*.whl $(DIST)/quadzen-*.tar.gz "$(WHEEL_TMP)"
