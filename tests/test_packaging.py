@@ -78,3 +78,10 @@ def test_the_hook_registers_when_gymnasium_is_imported_after_it() -> None:
         "assert not any(isinstance(f, _quadzen_gymnasium._WaitForGymnasium) for f in sys.meta_path)"
     )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO / "client_py")
+
+
+def test_a_checkouts_editable_install_is_no_wheel_and_may_use_the_checkouts_build() -> None:
+    from quadzen import _embedded
+
+    assert _embedded.source_checkout() == REPO
+    assert _embedded.wheel_binary() is None, "the editable install must not look like a wheel"
