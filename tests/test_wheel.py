@@ -90,6 +90,9 @@ class Installed:
 def installed(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Installed]:
     tmp = tmp_path_factory.mktemp("wheel")
     wheel = _wheel(tmp / "built")
+    # maturin's audit picks the oldest manylinux tag the binary's glibc symbols allow; a plain
+    # `linux` tag would mean it linked something outside manylinux's libraries.
+    assert "-py3-none-manylinux_" in wheel.name, wheel.name
     venv, home, work = tmp / "venv", tmp / "home", tmp / "work"
     home.mkdir()
     work.mkdir()
