@@ -17,7 +17,7 @@ VPY := $(VENV)/bin/python
 # The client and the end-to-end tests use this build of the server.
 export QUADZEN_SERVER ?= $(BIN)
 
-.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools bench bench-rotorpy bench-memory mutants fmt vectors clean-cache
+.PHONY: all build demo test lint rust-test py-env py-lint py-test test-tools wheel bench bench-rotorpy bench-memory mutants fmt vectors clean-cache
 
 all: build
 
@@ -65,10 +65,31 @@ py-env: $(VPY)
 py-lint: py-env
 	cd client_py && $(VENV)/bin/ruff check . ../tests
 	cd client_py && $(VENV)/bin/ruff format --check . ../tests
-	cd client_py && $(VENV)/bin/mypy quadzen examples
+	cd client_py && $(VENV)/bin/mypy quadzen examples _quadzen_gymnasium.py
 
-py-test: build py-env test-tools
-	$(VPY) -m pytest -q -p no:cacheprovider client_py/tests tests
+# tests/test_wheel.py installs the wheel `make wheel` just built into a fresh venv.
+py-test: build py-env test-tools wheel
+	QUADZEN_WHEEL_DIR="$(abspath $(DIST))" $(VPY) -m pytest -q -p no:cacheprovider client_py/tests tests
+
+# The wheel (the Python package with the server binary inside; pyproject.toml) and the sdist,
+# into dist/. maturin runs cargo with the same target dir, profile and flags as `make build`, so
+# it compiles nothing; the binary is stripped in the packed wheel rather than by maturin, whose
+# `strip` is a rustc flag that would compile the node crate a second time (docs/benchmarks.md).
+DIST ?= dist
+MATURIN := $(VENV)/bin/maturin
+WHEEL_TMP := $(QUADZEN_CACHE)/wheel-build
+
+$(MATURIN): $(VPY)
+	$(VPY) -m pip install -q "maturin==1.16.0" wheel
+
+wheel: build $(MATURIN)
+	rm -rf $(DIST)/quadzen-*.whl $(DIST)/quadzen-*.tar.gz "$(WHEEL_TMP)"
+	mkdir -p $(DIST)
+	$(MATURIN) build --release --strip false --compression-method stored --quiet --out "$(WHEEL_TMP)"
+	$(VPY) -m wheel unpack "$(WHEEL_TMP)"/quadzen-*.whl -d "$(WHEEL_TMP)/unpacked"
+	strip "$(WHEEL_TMP)"/unpacked/quadzen-*/quadzen-*.data/scripts/quadzen
+	$(VPY) -m wheel pack "$(WHEEL_TMP)"/unpacked/quadzen-* -d $(DIST)
+	$(MATURIN) sdist --out $(DIST)
 
 # The end-to-end tests make TLS certificates (openssl) and read listening sockets (ss).
 test-tools:
