@@ -76,8 +76,10 @@ class TrackVectorEnv(
     its observation and ``info`` the new episode's first, and the ended episode's last
     observation and info are in ``info["final_obs"]`` and ``info["final_info"]`` (masks
     ``info["_final_obs"]`` and ``info["_final_info"]``; ``final_info`` holds the keys below,
-    each with its mask). A step where some env ended costs one more request (the reset of
-    those envs).
+    each with its mask). Unlike ``SyncVectorEnv``, the four keys are in every step's ``info``,
+    all masks False where no episode ended, so that
+    ``info["final_info"]["crash"][info["_final_info"]]`` reads the crashes of any step. A step
+    where some env ended costs one more request (the reset of those envs).
 
     ``info`` holds arrays with one row per env: ``t``, ``e_p``, ``ref_speed``, ``crash``, ``privileged``
     (N x P, names in ``privileged_names``) and ``command`` (N x 4, the rate command applied in
@@ -193,17 +195,10 @@ class TrackVectorEnv(
         self._all = np.ones(num_envs, dtype=bool)
         self._same_step = mode == AutoresetMode.SAME_STEP
         self._reset_done = False
-        if self._same_step:
-            # What a step where no episode ended reports: no final observation or info.
-            none = np.zeros(num_envs, dtype=bool)
-            none.flags.writeable = False
-            self._no_final: dict[str, Any] = {
-                "final_obs": np.zeros((num_envs, self.single_observation_space.shape[0]), np.float32),
-                "_final_obs": none,
-                "final_info": {},
-                "_final_info": none,
-            }
-            self._no_final["final_obs"].flags.writeable = False
+        # A step where no episode ended has final_obs and final_info too, every mask False, so
+        # that info["final_info"]["crash"][info["_final_info"]] reads in any step.
+        self._none = np.zeros(num_envs, dtype=bool)
+        self._none.flags.writeable = False
 
     def _sharded(
         self,
@@ -332,20 +327,23 @@ class TrackVectorEnv(
             return r.obs, r.reward, r.terminated, r.truncated, self._info(r)
         ended = r.terminated | r.truncated
         if not ended.any():
-            return r.obs, r.reward, r.terminated, r.truncated, {**self._info(r), **self._no_final}
-        # SyncVectorEnv's SAME_STEP: the ended envs are reset now, in the same step; what
-        # their episode ended with goes into final_obs and final_info.
-        ended.flags.writeable = False
-        fresh = self._handle.reset(None, ended)
-        obs = _rows_replaced(r.obs, fresh.obs, ended)
-        info: dict[str, Any] = {}
-        for key in INFO_KEYS:
-            info[key] = _rows_replaced(getattr(r, key), getattr(fresh, key), ended)
-            info[f"_{key}"] = self._all
+            info = self._info(r)
+            obs, mask = r.obs, self._none
+        else:
+            # SyncVectorEnv's SAME_STEP: the ended envs are reset now, in the same step; what
+            # their episode ended with goes into final_obs and final_info.
+            ended.flags.writeable = False
+            fresh = self._handle.reset(None, ended)
+            obs = _rows_replaced(r.obs, fresh.obs, ended)
+            info = {}
+            for key in INFO_KEYS:
+                info[key] = _rows_replaced(getattr(r, key), getattr(fresh, key), ended)
+                info[f"_{key}"] = self._all
+            mask = ended
         info["final_obs"] = r.obs
-        info["_final_obs"] = ended
-        info["final_info"] = self._info(r, ended)
-        info["_final_info"] = ended
+        info["_final_obs"] = mask
+        info["final_info"] = self._info(r, mask)
+        info["_final_info"] = mask
         return obs, r.reward, r.terminated, r.truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:

@@ -13,6 +13,7 @@ from test_arguments import HANDLE, SPEC, FakeConnection, batch_reply, reset_vect
 
 from quadzen import _wire
 from quadzen.codes import Autoreset, Crash
+from quadzen.vector import INFO_KEYS
 
 D = len(SPEC.observation.names)
 
@@ -102,6 +103,9 @@ def test_a_step_where_no_episode_ended_sends_no_reset(conn: FakeConnection) -> N
     assert conn.ops() == ["make", "reset", "step"]
     assert not info["_final_obs"].any() and not info["_final_info"].any()
     assert info["t"].tolist() == pytest.approx([0.1, 0.1])
+    # The same keys as in a step where some env ended, so one line reads the crashes in any step.
+    assert set(info["final_info"]) == {k for key in INFO_KEYS for k in (key, f"_{key}")}
+    assert info["final_info"]["crash"][info["_final_info"]].size == 0
 
 
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED])
