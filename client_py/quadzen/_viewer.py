@@ -251,13 +251,16 @@ def _stop_owned() -> None:
         for port, proc in list(_started.items()):
             if proc is viewer:
                 del _started[port]
+        # The watchdog goes first: once the viewer is reaped its pid may be reused, and a
+        # watchdog woken by the pipe closing would signal whoever has it then.
         with contextlib.suppress(OSError, subprocess.TimeoutExpired):
-            _stop(viewer)
+            watchdog.kill()
+            watchdog.wait(timeout=5)
         if watchdog.stdin is not None:
             with contextlib.suppress(OSError):
                 watchdog.stdin.close()
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            watchdog.wait(timeout=5)
+        with contextlib.suppress(OSError, subprocess.TimeoutExpired):
+            _stop(viewer)
 
 
 def _stop(proc: subprocess.Popen[bytes]) -> None:
