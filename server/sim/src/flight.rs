@@ -1,7 +1,7 @@
 //! One closed-loop flight: the reference, the controller and the plant, stepped at the
 //! control rate.
 
-use crate::control::{ControlOutput, Controller, ControllerParams, Estimate, Predictor, RateCommand};
+use crate::control::{ControlOutput, Controller, ControllerParams, Estimate, Predictor, RateCommand, Response};
 use crate::crash::{Crash, CrashLimits};
 use crate::frames::{Quat, Vec3};
 use crate::initial::InitialOffset;
@@ -53,6 +53,10 @@ pub struct Flight {
     initial: InitialOffset,
     /// The controller's latency compensation, when it has one.
     predictor: Option<Predictor>,
+    /// The response to commands the predictor believes: the scenario's motors and rate loop,
+    /// kept when `set_plant` randomises the plant (the controller is set up for the nominal
+    /// vehicle).
+    response: Response,
     /// The reference sampled at the last time it was asked for, which the next question
     /// usually repeats: a control step ends where the next one starts.
     sampled: Option<(f64, FlatOutput)>,
@@ -68,6 +72,7 @@ impl Flight {
         crash: CrashLimits,
     ) -> Self {
         let nominal_mass = plant.vehicle.mass;
+        let response = Response::of(&plant);
         let mut flight = Self {
             plant: Plant::new(plant),
             controller: Controller::new(controller),
@@ -77,7 +82,8 @@ impl Flight {
             crashed: None,
             nominal_mass,
             initial: InitialOffset::default(),
-            predictor: predictor(&controller),
+            predictor: predictor(&controller, response),
+            response,
             sampled: None,
         };
         flight.plant.set_model_mass(flight.model_mass());
@@ -131,7 +137,7 @@ impl Flight {
     pub fn set_controller(&mut self, params: ControllerParams) {
         self.controller = Controller::new(params);
         self.plant.set_model_mass(self.model_mass());
-        self.predictor = predictor(&params);
+        self.predictor = predictor(&params, self.response);
     }
 
     /// Simulated time, s.
@@ -284,7 +290,7 @@ impl Flight {
     }
 }
 
-/// The latency compensation `params` ask for, if any.
-fn predictor(params: &ControllerParams) -> Option<Predictor> {
-    (params.latency_compensation > 0.0).then(|| Predictor::new(params.latency_compensation))
+/// The latency compensation `params` ask for, if any, with the controller's own drag model.
+fn predictor(params: &ControllerParams, response: Response) -> Option<Predictor> {
+    (params.latency_compensation > 0.0).then(|| Predictor::new(params.latency_compensation, &params.drag, response))
 }

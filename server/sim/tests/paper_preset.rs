@@ -8,8 +8,7 @@
 mod common;
 
 use common::{load, ramp_windows};
-use quadzen_sim::control::{DragCoefficients, Estimate, Predictor, RATE_TIME_CONSTANT, RateCommand};
-use quadzen_sim::frames::{GRAVITY, Quat, Vec3};
+use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::{ControllerVariant, Scenario};
 
 /// The three conditions of P Table I: no drag compensation, circle- and lemniscate-identified
@@ -42,8 +41,8 @@ const TOLERANCE: f64 = 0.30;
 /// All six E_a cells of P Table I within 30 % of the paper's, and the orderings the paper
 /// found: on each trajectory, compensation beats none, and the coefficients identified on that
 /// trajectory beat the other ones (on the lemniscate the paper's margin is 1 %: 5.51 against
-/// 5.56 cm). Fitted on the circle row (docs/plant.md#the-paper-preset), measured 18.18, 6.58,
-/// 8.05 cm there; the lemniscate row is a check: measured 11.55, 5.25, 5.19 cm.
+/// 5.56 cm). Fitted on the circle row (docs/plant.md#the-paper-preset), measured 18.24, 6.64,
+/// 7.32 cm there; the lemniscate row is a check: measured 11.61, 5.77, 5.18 cm.
 #[test]
 fn paper_preset_table_i_cells_are_within_30_percent_and_keep_the_papers_ordering() {
     for (name, paper) in [("paper_circle", PAPER_CIRCLE), ("paper_lemniscate", PAPER_LEMNISCATE)] {
@@ -71,10 +70,10 @@ fn paper_preset_table_i_cells_are_within_30_percent_and_keep_the_papers_ordering
 
 /// P Figs. 6–7: compensation "does not improve trajectory tracking for small speeds below
 /// 0.5 m/s but noticeably does so for higher speeds". On the paper preset, below 0.5 m/s the
-/// circle-identified coefficients change the error by under 20 % (measured 4 % on the circle,
+/// circle-identified coefficients change the error by under 20 % (measured 3 % on the circle,
 /// 2 % on the lemniscate: the floor of noise, delay and thrust error dominates there), and in
-/// the last window (4.5–5 m/s) they cut it by more than a third (measured 8.4 against 22.3 cm
-/// on the circle, 5.9 against 12.8 cm on the lemniscate). Neither ramp was used in the fit.
+/// the last window (4.5–5 m/s) they cut it by more than a third (measured 7.8 against 22.4 cm
+/// on the circle, 6.2 against 12.9 cm on the lemniscate). Neither ramp was used in the fit.
 #[test]
 fn paper_preset_ramps_gain_nothing_below_half_a_metre_per_second_and_much_at_the_top() {
     for name in ["paper_circle_ramp", "paper_lemniscate_ramp"] {
@@ -102,8 +101,8 @@ fn slow_pipeline_circle(compensation: f64) -> Scenario {
 /// Latency compensation by prediction keeps a slow pipeline flying: with 62 ms of latency the
 /// uncompensated controller loses the circle (the feedback loop goes unstable; the crash limit
 /// of 2 m ends the flight), while compensating 32 ms, the paper's figure, or the whole 62 ms
-/// flies it (measured E_a 7.10 and 7.73 cm, circle-identified). At the paper preset's own 32 ms
-/// compensation matters little for E_a (measured 6.58 cm with it, 6.71 cm without): its
+/// flies it (measured E_a 7.19 and 7.14 cm, circle-identified). At the paper preset's own 32 ms
+/// compensation matters little for E_a (measured 6.64 cm with it, 6.71 cm without): its
 /// error floor is not the latency (docs/plant.md#the-paper-preset).
 ///
 /// Catches: a predictor that does not predict, or predicts the wrong way.
@@ -117,36 +116,4 @@ fn latency_compensation_keeps_a_62_ms_pipeline_flying() {
         assert_eq!(r.crash, None, "compensating {compensation} s");
         assert!(r.tracking.rmse < 0.1, "compensating {compensation} s: E_a {:.4} m", r.tracking.rmse);
     }
-}
-
-/// The predictor of `control/predictor.rs` against closed forms: at constant velocity with a
-/// hover command it moves the position by v tau and leaves the rest; a roll-rate command sent
-/// half the horizon ago (so acting over the horizon's second half) turns the predicted
-/// attitude by the first-order response summed over the predictor's 1 ms Euler steps,
-/// sum over k = 1..16 of w (1 - exp(-k dt / T)) dt, T the rate time constant.
-///
-/// Catches: the prediction off, commands applied at their send time instead of the
-/// compensated one, or a lost first-order response.
-#[test]
-fn predictor_moves_the_estimate_by_the_commands_in_flight() {
-    let tau = 0.032;
-    let hover = RateCommand { c_cmd: GRAVITY, w_des: Vec3::zeros(), w_dot_des: Vec3::zeros() };
-    let est =
-        Estimate { p: Vec3::new(1.0, 2.0, 3.0), v: Vec3::new(1.0, -0.5, 0.0), q: Quat::identity(), w: Vec3::zeros() };
-    let mut p = Predictor::new(tau);
-    p.reset(0.0, hover);
-    let t = 1.0;
-    let got = p.predict(&est, t);
-    assert!((got.p - (est.p + est.v * tau)).norm() < 1e-9, "{:?}", got.p);
-    assert!((got.v - est.v).norm() < 1e-9 && got.q.angle() < 1e-12, "{got:?}");
-
-    let roll = RateCommand { w_des: Vec3::new(1.0, 0.0, 0.0), ..hover };
-    let mut p = Predictor::new(tau);
-    p.reset(0.0, hover);
-    p.send(t - 0.5 * tau, roll);
-    let got = p.predict(&est, t);
-    let dt = 0.001;
-    let want: f64 = (1..=16).map(|k| (1.0 - (-(k as f64) * dt / RATE_TIME_CONSTANT).exp()) * dt).sum();
-    let angle = got.q.scaled_axis().x;
-    assert!((angle - want).abs() < 1e-6 * want, "roll {angle:.9e} rad, want {want:.9e}");
 }

@@ -11,7 +11,7 @@ mod predictor;
 pub use drag_coefficients::DragCoefficients;
 pub use flatness::{HEADING_BAND, ReferenceInputs, reference_inputs};
 pub use gains::Gains;
-pub use predictor::{Predictor, RATE_TIME_CONSTANT, THRUST_TIME_CONSTANT};
+pub use predictor::{Predictor, Response};
 
 use serde::{Deserialize, Serialize};
 
