@@ -24,6 +24,8 @@ pub(crate) trait Lane:
     fn sqrt(self) -> Self;
     /// The larger of the two, `o` where `self` is NaN (as `f64::max` with a number `o`).
     fn max(self, o: Self) -> Self;
+    /// The smaller of the two, `o` where `self` is NaN (as `f64::min` with a number `o`).
+    fn min(self, o: Self) -> Self;
 }
 
 impl Lane for f64 {
@@ -41,6 +43,10 @@ impl Lane for f64 {
     fn max(self, o: Self) -> Self {
         f64::max(self, o)
     }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        f64::min(self, o)
+    }
 }
 
 impl Lane for Pair {
@@ -57,6 +63,10 @@ impl Lane for Pair {
     #[inline(always)]
     fn max(self, o: Self) -> Self {
         Pair::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        Pair::min(self, o)
     }
 }
 

@@ -30,7 +30,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::control::{Estimate, RateCommand};
 use crate::frames::{GRAVITY, Vec3};
-use lane::V3;
+use lane::{Lane, V3};
 use latency::Latency;
 pub(crate) use latency::queue_bytes as latency_queue_bytes;
 use motors::{Motors, RotorForces, RotorModel};
@@ -44,6 +44,16 @@ use wind::Wind;
 /// compare counts too large for an integer.
 pub(crate) fn physics_steps(duration: f64, rate_hz: f64) -> f64 {
     (duration * rate_hz).round().max(1.0)
+}
+
+/// Effect (h) where the physics puts it: the thrust error scales what the rotor produces for
+/// the mixer's command `f_cmd` (a thrust mapping off by `gain`, as a battery-voltage
+/// compensation that is off), and the rotor cannot produce more than at its top speed, f_max,
+/// nor less than at idle, f_min, whatever the mapping. Applied after the mixer's clamp, the
+/// error alone let a rotor give (1 + e) f_max.
+#[inline(always)]
+pub(crate) fn produced_thrust<T: Lane>(f_cmd: T, gain: T, f_min: T, f_max: T) -> T {
+    (f_cmd * gain).max(f_min).min(f_max)
 }
 
 /// The simulated quadrotor and its surroundings.
@@ -271,7 +281,8 @@ impl Plant {
     fn rotor_stages(&mut self, cmd: &RateCommand, dt: f64) -> [RotorForces; 3] {
         let tau = self.rate_loop.torque(cmd, &self.state.w, &self.inertia, dt);
         self.rotor_cmd = self.mixer.mix(self.mixer_thrust(cmd), &tau);
-        let f_cmd = self.rotor_cmd.map(|f| f * self.thrust_gain());
+        let (gain, (f_min, f_max)) = (self.thrust_gain(), self.rotor_limits());
+        let f_cmd = self.rotor_cmd.map(|f| produced_thrust(f, gain, f_min, f_max));
         let decay = self.motors.lag().then(|| self.motors.decay(dt));
         let (model, now) = (&self.rotor_model, &self.forces_now);
         let forces = motors::stages(
@@ -292,10 +303,17 @@ impl Plant {
         self.model_mass * cmd.c_cmd
     }
 
-    /// Effect (h): the rotors give (1 + e) times the thrust the mixer asks for.
+    /// Effect (h): the rotors give (1 + e) times the thrust the mixer asks for
+    /// (`produced_thrust`).
     #[inline]
     fn thrust_gain(&self) -> f64 {
         1.0 + self.params.thrust_error
+    }
+
+    /// The thrust one rotor can give, [f_min, f_max], N: idle and top speed.
+    #[inline]
+    fn rotor_limits(&self) -> (f64, f64) {
+        (self.params.vehicle.rotor_thrust_min, self.params.vehicle.rotor_thrust_max())
     }
 
     /// What follows the rigid body's step: the wind, the clock, the motion-capture samples.

@@ -9,7 +9,7 @@ use crate::plant::mixer::MixerPair;
 use crate::plant::motors::{self, RotorModel};
 use crate::plant::rate_loop::RateLoop;
 use crate::plant::rigid_body::{self, Body, Inputs, Stage};
-use crate::plant::{Actuation, Plant, physics_steps};
+use crate::plant::{Actuation, Plant, physics_steps, produced_thrust};
 
 impl Plant {
     /// `a.advance(duration)` then `b.advance(duration)`, bit for bit, with both plants stepped
@@ -87,6 +87,8 @@ struct Rotors {
     inertia: V3<Pair>,
     /// `Plant::thrust_gain`.
     gain: Pair,
+    /// `Plant::rotor_limits`.
+    limits: (Pair, Pair),
     /// The motors' decay over half a step and a whole one (`Motors::decay`), `None` without
     /// motor lag.
     decay: Option<(Pair, Pair)>,
@@ -116,6 +118,10 @@ impl Rotors {
             model,
             inertia,
             gain: Pair::new([a.thrust_gain(), b.thrust_gain()]),
+            limits: {
+                let ((lo_a, hi_a), (lo_b, hi_b)) = (a.rotor_limits(), b.rotor_limits());
+                (Pair::new([lo_a, lo_b]), Pair::new([hi_a, hi_b]))
+            },
             decay,
             thrust: pair4(&a.state.rotor_thrust, &b.state.rotor_thrust),
             forces_now: Stage::pair(&now(a), &now(b)),
@@ -140,7 +146,8 @@ impl Rotors {
         let tau = self.rate_loop.tick(w_des, w_dot_des, w, self.inertia, dt);
         let thrust = Pair::new([a.mixer_thrust(ca), b.mixer_thrust(cb)]);
         self.rotor_cmd = self.mixer.mix(&a.mixer, &b.mixer, thrust, &tau);
-        let f_cmd = self.rotor_cmd.map(|f| f * self.gain);
+        let (f_min, f_max) = self.limits;
+        let f_cmd = self.rotor_cmd.map(|f| produced_thrust(f, self.gain, f_min, f_max));
         let now = self.forces_now;
         let forces = motors::stages(&self.model, self.decay, &mut self.thrust, |_| now, &f_cmd);
         self.forces_now = forces[2];
