@@ -11,10 +11,10 @@
 //! the motors' first-order lag and the rate loop's first-order response per axis. It starts
 //! from the estimate and from the thrust that the commands already in effect have built up
 //! (the thrust is not measured, so the predictor runs the motor model over the commands as
-//! they take effect). The stack's own predictor left out drag and k_h and used one time
-//! constant for all three rates; with drag compensation on, that prediction disagreed with
-//! the controller's feed-forward and made the drag-aware controller worse than no
-//! compensation at all (issue 26).
+//! they take effect). quadzen's first predictor followed the stack's model (thrust and
+//! gravity, no drag, no k_h), started the thrust at the command and gave all three rates one
+//! time constant; with drag compensation on, its prediction disagreed with the controller's
+//! feed-forward and made the drag-aware controller worse than no compensation (issue 26).
 
 use std::collections::VecDeque;
 
