@@ -213,7 +213,7 @@ MUTANTS = [
            "        - 0.0 * wx * wz * y_c.dot(&z_b);",
            "angular-acceleration feed-forward: TR (108) without the C_3' w_z part, not the rates' derivative"),
     Mutant("thrust-error-past-limits", PLANT, "(f_cmd * gain).max(f_min).min(f_max)",
-           "f_cmd * gain + 0.0 * (f_min + f_max)", "(h) thrust error applied past the rotors' limits"),
+           "{ let _ = (f_min, f_max); f_cmd * gain }", "(h) thrust error applied past the rotors' limits"),
     Mutant("thrust-error-pair-past-limits", "src/plant/pair.rs",
            "produced_thrust(f, self.gain, f_min, f_max)", "f * self.gain + 0.0 * (f_min + f_max)",
            "(h) thrust error past the rotors' limits in paired plants only"),
