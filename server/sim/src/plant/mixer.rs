@@ -243,6 +243,42 @@ mod tests {
             prop_assert!((tau - tau2).norm() < 1e-9);
         }
 
+        // Yaw last: whenever the roll and pitch spread fits the rotors' range, roll and pitch
+        // come out exactly as asked, and the yaw torque keeps its sign and gives, never grows.
+        #[test]
+        fn under_saturation_roll_and_pitch_are_kept_and_only_yaw_gives(
+            t in -2.0f64..30.0, tx in -0.5f64..0.5, ty in -0.5f64..0.5, tz in -0.3f64..0.3,
+        ) {
+            let m = mixer();
+            let tau = Vec3::new(tx, ty, tz);
+            let (lo, hi) = min_max(&m.roll_pitch(&tau));
+            prop_assume!(hi - lo <= m.f_max - m.f_min);
+            let (_, got) = m.unmix(&m.mix(t, &tau));
+            prop_assert!((got.x - tx).abs() < 1e-9 && (got.y - ty).abs() < 1e-9, "roll/pitch {got:?} for {tau:?}");
+            prop_assert!(got.z * tz >= -1e-12 && got.z.abs() <= tz.abs() + 1e-9, "yaw {} for {tz}", got.z);
+        }
+
+        // Airmode (the collective moved so that roll and pitch fit, PX4's roll/pitch airmode):
+        // no rotor goes beyond its limits for it, and the collective moves only when the roll
+        // and pitch shares on the asked collective would put a rotor past a limit, and then
+        // exactly as far as puts that rotor at the limit, no further.
+        #[test]
+        fn airmode_moves_the_collective_only_as_far_as_roll_and_pitch_need(
+            t in -2.0f64..30.0, tx in -0.5f64..0.5, ty in -0.5f64..0.5, tz in -0.3f64..0.3,
+        ) {
+            let m = mixer();
+            let tau = Vec3::new(tx, ty, tz);
+            let (rp_lo, rp_hi) = min_max(&m.roll_pitch(&tau));
+            prop_assume!(rp_hi - rp_lo <= m.f_max - m.f_min);
+            let f = m.mix(t, &tau);
+            let (lo, hi) = min_max(&f);
+            prop_assert!(hi <= m.f_max + 1e-12 && lo >= m.f_min - 1e-12, "{f:?}");
+            let (got, _) = m.unmix(&f);
+            let (floor, ceiling) = (4.0 * (m.f_min - rp_lo), 4.0 * (m.f_max - rp_hi));
+            let want = t.clamp(floor, ceiling);
+            prop_assert!((got - want).abs() < 1e-9, "collective {got} for {t}: want {want} (range {floor}..{ceiling})");
+        }
+
         #[test]
         fn mixed_thrusts_stay_within_limits(
             t in -10.0f64..40.0, tx in -3.0f64..3.0, ty in -3.0f64..3.0, tz in -1.0f64..1.0,
