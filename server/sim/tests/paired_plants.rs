@@ -156,3 +156,50 @@ fn a_plant_reset_out_of_phase_pairs_again() {
     };
     assert_eq!(run(true), run(false));
 }
+
+/// The top of a fast vertical loop (docs/plant.md#vertical-loops): a collective of a few
+/// percent of the maximum with rate demands the rotors cannot give, then full thrust, so that
+/// the mixer raises the collective for roll and pitch (airmode) and gives up yaw, in one lane
+/// or in both. The pair still ends bit for bit where each plant alone ends, and both lanes
+/// spend many physics steps at a rotor limit.
+#[test]
+fn saturated_mixers_pair_bit_for_bit() {
+    let saturating = |step: usize, k: usize| {
+        let t = step as f64 * 0.21 + 0.5 * k as f64;
+        let phase = (step / 7 + k) % 3;
+        RateCommand {
+            c_cmd: [1.5 + t.sin().abs(), 9.81, 38.0][phase],
+            w_des: Vec3::new(12.0 * t.cos(), -10.0 * (1.3 * t).sin(), 6.0 * t.sin()),
+            w_dot_des: Vec3::new(60.0 * t.sin(), 40.0 * t.cos(), -30.0 * t.sin()),
+        }
+    };
+    let (pa, pb) = (busy(0.0), busy(1.0));
+    let run = |paired: bool| {
+        let (mut a, mut b) = (plant(&pa, 0), plant(&pb, 1));
+        let mut at_limit = [0usize; 2];
+        let mut out = Vec::new();
+        for step in 0..110 {
+            a.send(saturating(step, 0));
+            b.send(saturating(step, 1));
+            if paired {
+                Plant::advance_pair(&mut a, &mut b, CONTROL_DT);
+            } else {
+                a.advance(CONTROL_DT);
+                b.advance(CONTROL_DT);
+            }
+            for (n, p) in at_limit.iter_mut().zip([&a, &b]) {
+                let v = &p.params().vehicle;
+                let limit = |f: f64| f <= v.rotor_thrust_min + 1e-9 || f >= v.rotor_thrust_max() - 1e-9;
+                *n += usize::from(p.rotor_commands().iter().any(|&f| limit(f)));
+            }
+            out.push(format!("{:?} {:?} | {:?} {:?}", a.state(), a.rotor_commands(), b.state(), b.rotor_commands()));
+        }
+        (out, at_limit)
+    };
+    let (paired, at_limit) = run(true);
+    let (alone, _) = run(false);
+    assert!(at_limit.iter().all(|&n| n > 30), "control steps ending at a rotor limit: {at_limit:?}");
+    for (k, (p, a)) in paired.iter().zip(&alone).enumerate() {
+        assert_eq!(p, a, "control step {k}");
+    }
+}
