@@ -4,6 +4,12 @@
 //!
 //! `cargo run --release -p quadzen-sim --example heading_loop -- SPEED HEADING VARIANT [PLANE]`
 //!
+//! or, for the whole family of docs/plant.md#vertical-loops (2 m at 5 m/s, x-z and y-z, the
+//! heading turning at 0, +-0.5, +-1 rad/s or held at constant oblique headings, one warm-up
+//! loop and five measured ones, both controllers) as a markdown table:
+//!
+//! `cargo run --release -p quadzen-sim --example heading_loop -- family`
+//!
 //! - SPEED in m/s;
 //! - HEADING a heading rate in rad/s, or `cPSI` for the constant heading PSI (rad);
 //! - VARIANT `drag-aware` or `no-drag`;
@@ -28,6 +34,9 @@ const REALISTIC: &str = "[plant]\npreset = \"realistic\"\ndrag_model = \"rotor_s
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("family") {
+        return family();
+    }
     let speed: f64 = args.first().map_or(Ok(5.0), |s| s.parse())?;
     let heading = match args.get(1).map(String::as_str) {
         Some(a) if a.starts_with('c') => format!("kind = \"constant\"\npsi = {:?}", a[1..].parse::<f64>()?),
@@ -116,5 +125,85 @@ speed = {speed:?}
             break;
         }
     }
+    Ok(())
+}
+
+/// The headings of the family: turning at these rates (rad/s), or held at these angles (rad):
+/// along the x-z loop's plane (0), across it (pi/2), and oblique.
+const FAMILY_RATES: [f64; 5] = [0.0, 0.5, -0.5, 1.0, -1.0];
+const FAMILY_CONSTANT: [f64; 4] = [0.4, std::f64::consts::FRAC_PI_4, std::f64::consts::FRAC_PI_2, 2.5];
+
+/// One family member's scenario: `scenarios/circle.toml`'s settings on a 2 m loop at 5 m/s
+/// centred 4 m up, one warm-up loop and five measured ones.
+fn family_scenario(
+    plant: &str,
+    variant: &str,
+    plane: &str,
+    heading: &str,
+) -> Result<Scenario, Box<dyn std::error::Error>> {
+    let text = format!(
+        r#"name = "loop"
+[episode]
+loops = 5
+warmup_loops = 1
+{plant}
+[controller]
+variant = "{variant}"
+rate_hz = 55.0
+drag = {{ dx = 0.544, dy = 0.386, dz = 0.0, kh = 0.009 }}
+[trajectory]
+kind = "circle"
+center = [0.0, 0.0, 4.0]
+radius = 2.0
+speed = 5.0
+plane = "{plane}"
+[heading]
+{heading}
+"#
+    );
+    Ok(Scenario::from_toml(&text, "heading_loop family")?)
+}
+
+/// E_a and max |E_p| in cm, or the loop it crashed in (0 is the warm-up).
+fn family_cell(s: &Scenario) -> (Option<f64>, String) {
+    let period = 2.0 * std::f64::consts::PI * 2.0 / 5.0;
+    let mut last_t = 0.0;
+    let report = quadzen_sim::fly(s, |rec, _| last_t = rec.t);
+    match (report.crash, report.e_a()) {
+        (None, Some(e_a)) => {
+            let max = report.tracking.max;
+            (Some(e_a), format!("{:.1} ({:.1})", 100.0 * e_a, 100.0 * max))
+        }
+        (crash, _) => (
+            None,
+            format!("crash in loop {} ({})", (last_t / period).floor(), crash.map_or("-".into(), |c| c.to_string())),
+        ),
+    }
+}
+
+fn family() -> Result<(), Box<dyn std::error::Error>> {
+    let plant = std::env::var("PLANT").unwrap_or_else(|_| REALISTIC.to_string());
+    let headings: Vec<(String, String)> = FAMILY_RATES
+        .iter()
+        .map(|r| (format!("psi' = {r:+}"), format!("kind = \"rate\"\nrate = {r:?}")))
+        .chain(FAMILY_CONSTANT.iter().map(|c| (format!("psi = {c:.3}"), format!("kind = \"constant\"\npsi = {c:?}"))))
+        .collect();
+    println!("| plane | heading | drag-aware E_a (max \\|E_p\\|), cm | drag-unaware E_a (max \\|E_p\\|), cm |");
+    println!("|---|---|---|---|");
+    let (mut flights, mut crashes, mut worse) = (0, 0, 0);
+    for plane in ["vertical_xz", "vertical_yz"] {
+        for (label, heading) in &headings {
+            let (aware, aware_text) = family_cell(&family_scenario(&plant, "drag-aware", plane, heading)?);
+            let (unaware, unaware_text) = family_cell(&family_scenario(&plant, "no-drag", plane, heading)?);
+            flights += 2;
+            crashes += usize::from(aware.is_none()) + usize::from(unaware.is_none());
+            if let (Some(a), Some(u)) = (aware, unaware) {
+                worse += usize::from(a > u);
+            }
+            println!("| {plane} | {label} | {aware_text} | {unaware_text} |");
+        }
+    }
+    println!();
+    println!("{crashes} of {flights} flights crashed; drag-aware above drag-unaware in {worse} of the rows both flew");
     Ok(())
 }
