@@ -89,8 +89,9 @@ fn broken(plant: &str) -> Vec<String> {
 /// With motors of 10 ms (the realistic plant otherwise) every member of the subset flies its
 /// five loops under both controllers, the drag-aware one tracking better: the controller, the
 /// rate loop and the mixer's priorities have the authority the loop needs once the thrust
-/// follows its command. Catches a mixer that gives up roll or pitch before yaw, or moves the
-/// collective the wrong way, at the top of the loop.
+/// follows its command. Catches a mixer that gives up roll or pitch before yaw at the top of
+/// the loop (the mutant `mixer-yaw-unclamped`); the collective's part is the mixer's unit
+/// tests' (a collective never moved, `mixer-collective-unclamped`, still flies these).
 #[test]
 fn the_loop_family_flies_when_the_motors_follow() {
     let broken = broken(&plant("[vehicle]\nmotor_time_constant = 0.010"));
