@@ -98,7 +98,8 @@ fn the_loop_family_flies_when_the_motors_follow() {
     assert!(broken.is_empty(), "{} broke:\n{}", broken.len(), broken.join("\n"));
 }
 
-/// The goal on the realistic plant's own 33 ms motors. Fails today: see docs/plant.md#vertical-loops.
+/// The goal on the realistic plant's own 33 ms motors. Fails today:
+/// see docs/plant.md#vertical-loops.
 #[test]
 #[ignore = "issue 26 defect 2 is open: with 33 ms motors 11 of the family's 36 flights crash (docs/plant.md#vertical-loops)"]
 fn the_loop_family_flies_on_the_realistic_plant() {
