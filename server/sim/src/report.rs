@@ -16,6 +16,9 @@ pub struct FlightReport {
     pub crash: Option<Crash>,
     /// Control steps flown, warm-up included.
     pub steps: usize,
+    /// Whether the flight flew the `[env.randomize]` draw for the scenario's seed (see
+    /// [`fly`]) rather than the scenario as written.
+    pub randomized: bool,
 }
 
 impl FlightReport {
@@ -29,8 +32,14 @@ impl FlightReport {
 
 /// Flies `scenario` with its baseline controller. `on_step` sees every control step's record
 /// and whether it counts towards the metrics.
+///
+/// A scenario with `[env.randomize]` flies the episode an env of it draws for the scenario's
+/// `seed` (`env::episode_flight`): its randomised plant and reference, the same flight as an
+/// env reset with that seed under `action_mode = "none"`. Without it the scenario flies as
+/// written, reset with its seed.
 pub fn fly(scenario: &Scenario, mut on_step: impl FnMut(&StepRecord, bool)) -> FlightReport {
-    let mut flight = scenario.flight();
+    let randomized = !scenario.env().randomize.is_off();
+    let mut flight = if randomized { crate::env::episode_flight(scenario, scenario.seed()) } else { scenario.flight() };
     let warmup = scenario.warmup_steps();
     let total = scenario.total_steps();
     let mut stats = TrackingStats::default();
@@ -47,5 +56,5 @@ pub fn fly(scenario: &Scenario, mut on_step: impl FnMut(&StepRecord, bool)) -> F
             break;
         }
     }
-    FlightReport { tracking: stats.summary(), crash: flight.crashed(), steps }
+    FlightReport { tracking: stats.summary(), crash: flight.crashed(), steps, randomized }
 }

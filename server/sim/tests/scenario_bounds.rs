@@ -47,22 +47,32 @@ fn refused(text: &str, key: &str) -> String {
     }
 }
 
+/// The widest flight volume and position-error limit.
+const WIDE_CRASH: &str = "[crash]\nground_z = -10000.0\nbox_min = [-10000.0, -10000.0, -10000.0]\n\
+    box_max = [10000.0, 10000.0, 10000.0]\nmax_position_error = 10000.0\n";
+
 /// A scenario in which `key` takes effect: the right trajectory and heading kind, loops or
 /// a time.
 fn base_for(key: &str) -> String {
     let circle = |extra: &str| format!("{CIRCLE}{extra}");
     let trajectory = |body: &str| CIRCLE.replace("kind = \"circle\"\nradius = 1.8\nspeed = 4.0\n", body);
+    // A reference and a start must stay inside the flight volume, and a start within the
+    // crash limit on the position error (2 m by default): the widest limits let every value
+    // of the keys that place them fly.
+    let wide = |body: &str| format!("{}{WIDE_CRASH}", trajectory(body));
     match key {
         "episode.loops" | "episode.warmup_loops" => CIRCLE.replace("duration = 1.0", "loops = 2\nwarmup_loops = 1"),
-        "trajectory.position" => trajectory("kind = \"hover\"\n"),
-        // A start may not lie beyond the crash limit on the position error (2 m by default).
-        "initial.position" | "initial.position_spread" => circle("[crash]\nmax_position_error = 10000.0\n"),
+        "trajectory.position" => wide("kind = \"hover\"\n"),
+        "crash.ground_z" => wide("kind = \"hover\"\nposition = [0.0, 0.0, 10000.0]\n"),
+        // A random path of no extent sits at its centre, so the centre's ends fit the box.
+        "trajectory.center" => wide("kind = \"random\"\nextent = [0.0, 0.0, 0.0]\n"),
+        "initial.position" | "initial.position_spread" | "trajectory.radius" => circle(WIDE_CRASH),
         "trajectory.ramp.max_speed" | "trajectory.ramp.duration" => {
             trajectory("kind = \"circle\"\nramp = { max_speed = 5.0, duration = 30.0 }\n")
         }
-        "trajectory.size" => trajectory("kind = \"lemniscate\"\n"),
-        "trajectory.extent"
-        | "trajectory.terms"
+        "trajectory.size" => wide("kind = \"lemniscate\"\n"),
+        "trajectory.extent" => wide("kind = \"random\"\n"),
+        "trajectory.terms"
         | "trajectory.min_period"
         | "trajectory.max_period"
         | "trajectory.v_max"
@@ -373,7 +383,8 @@ fn control_steps_per_episode_are_capped_at_ten_million() {
 #[test]
 fn loops_are_bounded_in_number_and_in_the_time_they_take() {
     let loops = |n: &str, trajectory: &str| {
-        CIRCLE.replace("duration = 1.0", n).replace("radius = 1.8\nspeed = 4.0", trajectory)
+        let text = CIRCLE.replace("duration = 1.0", n).replace("radius = 1.8\nspeed = 4.0", trajectory);
+        format!("{text}{WIDE_CRASH}")
     };
     let paper = "radius = 1.8\nspeed = 4.0"; // 2.83 s a loop
     accepted(&loops("loops = 1000.0", paper));

@@ -15,5 +15,6 @@ pub use action::action_space;
 pub use batch::{AutoresetMode, BatchOutput, EnvError, TrackEnvBatch};
 pub use info::{PRIVILEGED_NAMES, StepInfo};
 pub use observation::{ObsLayout, ObsPart, observation_space};
+pub use randomize::episode_flight;
 pub use spaces::BoxSpace;
 pub use track_env::{StepResult, TrackEnv};

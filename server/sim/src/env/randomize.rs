@@ -1,10 +1,11 @@
 //! Domain randomisation per reset: everything drawn from one seed.
 
-use rand::Rng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::flight::Flight;
 use crate::plant::PlantParams;
-use crate::scenario::Randomize;
+use crate::scenario::{Randomize, Scenario};
 use crate::trajectory::DEFAULT_SPEED;
 use crate::trajectory::PathSpec;
 
@@ -57,4 +58,32 @@ pub(crate) fn path(base: &PathSpec, r: &Randomize, rng: &mut ChaCha8Rng) -> (Pat
     }
     let seed = (matches!(path, PathSpec::Random(_)) && r.trajectory_seed.unwrap_or(true)).then(|| rng.random::<u64>());
     (path, seed)
+}
+
+/// Sets `flight` up for the next episode of `scenario` drawn from `rng`: the randomised plant
+/// and reference, then the reset with a seed from the same stream. An env's reset and
+/// [`episode_flight`] both draw through here, so they draw alike.
+pub(crate) fn start_episode(scenario: &Scenario, rng: &mut ChaCha8Rng, flight: &mut Flight) {
+    let r = &scenario.env().randomize;
+    let plant = plant(scenario.plant(), r, rng);
+    let (path, path_seed) = path(scenario.path(), r, rng);
+    let built = match path_seed {
+        Some(s) => path.build_with_seed(scenario.heading(), s),
+        None => path.build(scenario.heading()),
+    };
+    // The scenario validated its path; a randomised copy that fails (a scale making a value
+    // invalid) falls back to the scenario's own reference.
+    flight.set_reference(built.unwrap_or_else(|_| scenario.reference().clone()));
+    flight.set_plant(plant);
+    let noise_seed = rng.random::<u64>();
+    flight.reset(noise_seed);
+}
+
+/// The flight of the episode an env of `scenario` starts when reset with `seed`: its plant and
+/// reference drawn by `[env.randomize]`, exactly as `TrackEnv::reset(Some(seed))` draws them.
+/// `quadzen fly` flies this for the scenario's own seed when the scenario randomises.
+pub fn episode_flight(scenario: &Scenario, seed: u64) -> Flight {
+    let mut flight = scenario.flight();
+    start_episode(scenario, &mut ChaCha8Rng::seed_from_u64(seed), &mut flight);
+    flight
 }

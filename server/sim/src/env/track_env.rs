@@ -4,7 +4,7 @@
 
 use std::sync::Arc;
 
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::control::{ControlOutput, RateCommand};
@@ -99,19 +99,7 @@ impl TrackEnv {
         if let Some(s) = seed {
             self.rng = ChaCha8Rng::seed_from_u64(s);
         }
-        let r = &self.spec.randomize;
-        let plant = randomize::plant(self.scenario.plant(), r, &mut self.rng);
-        let (path, path_seed) = randomize::path(self.scenario.path(), r, &mut self.rng);
-        let built = match path_seed {
-            Some(s) => path.build_with_seed(self.scenario.heading(), s),
-            None => path.build(self.scenario.heading()),
-        };
-        // The scenario validated its path; a randomised copy that fails (a scale making a
-        // value invalid) falls back to the scenario's own reference.
-        self.flight.set_reference(built.unwrap_or_else(|_| self.scenario.reference().clone()));
-        self.flight.set_plant(plant);
-        let noise_seed = self.rng.random::<u64>();
-        self.flight.reset(noise_seed);
+        randomize::start_episode(&self.scenario, &mut self.rng, &mut self.flight);
         self.last_action = [0.0; 4];
         self.steps = 0;
         let flat = self.flight.reference_now();

@@ -141,6 +141,15 @@ impl Default for EnvSpec {
 }
 
 impl Randomize {
+    /// Whether nothing is drawn: no range given. (`trajectory_seed` alone draws nothing
+    /// but a random path's seed, which `quadzen fly` keeps as written.)
+    pub fn is_off(&self) -> bool {
+        let Self { mass_scale, drag_scale, kh_scale, motor_time_constant, latency, wind_speed, speed_scale, .. } = self;
+        [mass_scale, drag_scale, kh_scale, motor_time_constant, latency, wind_speed, speed_scale]
+            .iter()
+            .all(|r| r.is_none())
+    }
+
     /// Checks every range against the bounds of what it draws (`scenario::bounds`).
     pub(crate) fn validate(&self) -> Result<(), Invalid> {
         b::RANDOMIZE_MASS_SCALE.check_range(self.mass_scale)?;

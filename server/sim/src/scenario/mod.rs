@@ -12,11 +12,13 @@ pub mod bounds;
 mod cost;
 mod env_spec;
 mod error;
+mod feasibility;
 mod schema;
 
 pub use cost::ScenarioCost;
 pub use env_spec::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
 pub use error::ScenarioError;
+pub use feasibility::ScenarioWarning;
 pub use schema::{ControllerSpec, ControllerVariant, EpisodeSpec, PlantPreset, PlantSpec, ScenarioFile};
 
 pub(crate) use error::{Invalid, number, rounded};
@@ -176,12 +178,23 @@ impl Scenario {
     /// control steps). An error names the scenario's name as its source and leaves the
     /// scenario unchanged.
     pub fn set_episode(&mut self, episode: EpisodeSpec) -> Result<(), ScenarioError> {
-        let (warmup, duration) =
-            episode_times(&episode, self.reference.period(), self.control_hz).map_err(|e| e.in_source(&self.name))?;
+        let (warmup, duration) = episode_times(&episode, self.reference.period(), self.control_hz)
+            .and_then(|times| {
+                feasibility::check_reference_in_volume(&self.path, &self.reference, times.0 + times.1, &self.crash)?;
+                Ok(times)
+            })
+            .map_err(|e| e.in_source(&self.name))?;
         self.warmup = warmup;
         self.duration = duration;
         self.file.episode = episode;
         Ok(())
+    }
+
+    /// What is legal in this scenario but will not fly as asked (`docs/scenarios.md#what-cannot-fly`):
+    /// empty for a scenario that can. `quadzen fly` and `eval` print them, and a `make` reply
+    /// carries them to the client.
+    pub fn warnings(&self) -> Vec<ScenarioWarning> {
+        feasibility::warnings(self)
     }
 
     /// A flight of this scenario, reset with its seed.
@@ -270,8 +283,13 @@ fn resolve(file: ScenarioFile) -> Result<Scenario, Invalid> {
     if let Some([_, hi]) = file.env.randomize.latency {
         check_commands_in_flight(b::RANDOMIZE_LATENCY.key, hi, c.rate_hz)?;
     }
+    // The predictor keeps the commands sent within the compensated latency, as the plant's
+    // latency queue keeps those within the latency.
+    check_commands_in_flight(b::LATENCY_COMPENSATION.key, c.latency_compensation, c.rate_hz)?;
     file.crash.validate()?;
     file.initial.validate(file.crash.max_position_error)?;
+    feasibility::check_reference_in_volume(&file.trajectory, &reference, warmup + duration, &file.crash)?;
+    feasibility::check_start_in_volume(&file.initial, &reference, &file.crash)?;
     Ok(Scenario {
         name: file.name.clone(),
         description: file.description.clone(),
