@@ -285,6 +285,18 @@ MUTANTS = [
     Mutant("random-pair-lanes", "src/trajectory/random.rs", "visit(&pair[1], s[1], c[1]);",
            "visit(&pair[1], s[0], c[0]);",
            "random trajectory: a pair's second term given the first one's sine and cosine"),
+    # Not an effect of the plant: what cannot fly (docs/scenarios.md#what-cannot-fly).
+    Mutant("feasible-start-unchecked", "src/scenario/mod.rs",
+           "    feasibility::check_start_in_volume(&file.initial, &reference, &file.crash)?;\n", "",
+           "what cannot fly: a start below the ground or outside the crash box accepted"),
+    Mutant("feasible-reference-unchecked", "src/scenario/mod.rs",
+           "    feasibility::check_reference_in_volume(&file.trajectory, &reference, warmup + duration, &file.crash)?;\n",
+           "", "what cannot fly: a reference that leaves the flight volume accepted"),
+    Mutant("feasible-hover-one-sided", "src/scenario/feasibility.rs", "if need.abs() <= authority {",
+           "if need <= authority {", "what cannot fly: a believed mass too large to hold height not warned about"),
+    Mutant("feasible-hover-thrust-error-ignored", "src/scenario/feasibility.rs",
+           "let need = GRAVITY * (mass / (believed * gain) - 1.0);", "let need = GRAVITY * (mass / believed - 1.0);",
+           "what cannot fly: the hover rule without the rotors' thrust error"),
 ]
 # fmt: on
 

@@ -152,6 +152,19 @@ fn a_believed_mass_that_cannot_hover_is_warned_about_and_falls() {
 }
 
 #[test]
+fn the_rotors_thrust_error_counts_in_the_hover_rule() {
+    // Rotors that give half the thrust asked for cannot hold the racer up, whatever it weighs.
+    let s = accepted(&HOVER.replace("[trajectory]", "[plant]\nthrust_error = -0.5\n[trajectory]"));
+    warned(&s, "plant.thrust_error", &["= -0.5", "sinks"]);
+    assert!(crashes(&s));
+    // 10 % more thrust carries a believed 0.40 kg, which falls without it (above).
+    let s =
+        accepted(&HOVER.replace("[trajectory]", "[plant]\nthrust_error = 0.1\n[controller]\nmass = 0.4\n[trajectory]"));
+    assert!(warnings(&s).is_empty(), "{:?}", warnings(&s));
+    assert!(!crashes(&s));
+}
+
+#[test]
 fn a_drawn_mass_beyond_the_thrust_is_warned_about() {
     let s = accepted(&format!("{HOVER}[env.randomize]\nmass_scale = [0.8, 1.2]\n"));
     assert!(warnings(&s).is_empty(), "{:?}", warnings(&s));
