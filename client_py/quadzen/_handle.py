@@ -29,7 +29,14 @@ from quadzen._transport import (
 )
 from quadzen._viewer import server_side_save
 from quadzen.codes import Autoreset, Camera
-from quadzen.errors import ForeignReply, InvalidArgument, InvalidArgumentType, ServerLost, ServerUnavailable
+from quadzen.errors import (
+    ForeignReply,
+    InvalidArgument,
+    InvalidArgumentType,
+    ScenarioWarning,
+    ServerLost,
+    ServerUnavailable,
+)
 
 AUTORESET_CODES = {m.name.lower(): m for m in Autoreset}
 CAMERA_CODES = {m.name.lower(): m for m in Camera}
@@ -181,6 +188,8 @@ class EnvHandle:
         )
         if self.spec.viewer_status:
             warnings.warn(self.spec.viewer_status, stacklevel=3)
+        for warning in self.spec.warnings:
+            warnings.warn(f"scenario {self.spec.scenario_name!r}: {warning}", ScenarioWarning, stacklevel=3)
         if self._save_target is not None and self.connection.recordings_dir is None:
             warnings.warn(
                 f"the server saves this recording as {viewer.removeprefix('save=')} in its --recordings-dir, "

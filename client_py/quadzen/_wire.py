@@ -296,6 +296,7 @@ class MakeReply:
     action_mode: str
     autoreset: int
     viewer_status: str
+    warnings: list[str]
 
 
 @dataclass(slots=True)

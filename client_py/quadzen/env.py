@@ -226,6 +226,8 @@ class TrackEnv(ServerBacked, gym.Env[ObsType, ActType]):  # type: ignore[misc]
         self.max_episode_steps: int = spec.max_episode_steps
         #: The episode's first steps, its warm-up, which the paper's E_a leaves out.
         self.warmup_steps: int = spec.warmup_steps
+        #: What is legal in the scenario but will not fly as asked (the make reply's warnings).
+        self.scenario_warnings: list[str] = list(spec.warnings)
         self.scenario_name: str = spec.scenario_name
         self.metadata = {"render_modes": RENDER_MODES, "render_fps": round(1.0 / spec.control_dt)}
         self.render_mode = render_mode

@@ -150,3 +150,9 @@ _BY_CODE: dict[int, type[ServerError]] = {
 def from_code(code: int, message: str) -> ServerError:
     """The exception for a server error code (``ServerError`` for codes this client predates)."""
     return _BY_CODE.get(code, ServerError)(message, code)
+
+
+class ScenarioWarning(UserWarning):
+    """The scenario is legal but will not fly as asked (a believed mass that cannot hover, a
+    reference beyond the rotors): the server's make reply says why, naming the key and its value
+    (``docs/scenarios.md#what-cannot-fly``). The envs are made regardless."""

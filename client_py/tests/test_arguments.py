@@ -52,6 +52,7 @@ SPEC = SimpleNamespace(
     action_mode="residual",
     autoreset=0,
     viewer_status="",
+    warnings=[],
 )
 
 

@@ -146,6 +146,7 @@ def spec(**changes: Any) -> _wire.MakeReply:
         action_mode="ctbr",
         autoreset=0,
         viewer_status="",
+        warnings=[],
     )
     return dataclasses.replace(base, **changes)
 

@@ -26,5 +26,6 @@ pub use messages::{
 /// The protocol version. Every request carries it first; the server refuses other versions.
 /// Version 2 added `BatchReply::command`; version 3 made handles 128 random bits and added the
 /// `busy` error; version 4 added `HelloReply::build_id` and the `render` operation; version 5
-/// added `BatchReply::ref_speed`.
-pub const PROTOCOL_VERSION: u32 = 6;
+/// added `BatchReply::ref_speed`; version 6 added `MakeReply::warmup_steps`; version 7 added
+/// `MakeReply::warnings` (at its end).
+pub const PROTOCOL_VERSION: u32 = 7;

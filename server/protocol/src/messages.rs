@@ -110,6 +110,10 @@ pub struct MakeReply {
     pub autoreset: u8,
     /// Empty, or why the requested viewer is not receiving (the envs run regardless).
     pub viewer_status: String,
+    /// What is legal in the scenario but will not fly as asked, one sentence each naming the
+    /// key, its value and why (`docs/scenarios.md#what-cannot-fly`); empty for a scenario that
+    /// can. The envs are made regardless.
+    pub warnings: Vec<String>,
 }
 
 /// `reset` request.

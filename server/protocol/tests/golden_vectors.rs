@@ -81,6 +81,10 @@ fn golden_vectors_of_every_message() {
             action_mode: "residual".into(),
             autoreset: Autoreset::NextStep.code(),
             viewer_status: String::new(),
+            warnings: vec![
+                "`controller.mass` = 0.2: the controller believes 0.2 kg for a vehicle of 0.61 kg".into(),
+                "`trajectory.speed` = 12: the rotors saturate".into(),
+            ],
         },
     );
     write(
