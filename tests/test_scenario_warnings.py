@@ -44,6 +44,6 @@ def test_a_scenario_that_can_fly_has_no_warnings(conn: quadzen.Connection) -> No
 
 def test_a_start_below_the_ground_is_refused_naming_the_key(conn: quadzen.Connection) -> None:
     below = {"initial": {"position": [0.0, 0.0, -2.5]}, "crash": {"max_position_error": 3.0}}
-    refusal = r"initial\.position\[2\]` = -2\.5: .*below crash\.ground_z = 0 m"
+    refusal = r"initial\.position\[2\]`( \(line \d+\))? = -2\.5: .*below crash\.ground_z = 0 m"
     with pytest.raises(quadzen.BadScenario, match=refusal):
         TrackEnv("hover", connection=conn, overrides=below)

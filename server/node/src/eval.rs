@@ -113,7 +113,9 @@ pub fn exec(args: &EvalArgs) -> Result<()> {
                 })
             })
             .collect();
-        println!("{}", serde_json::json!({ "rows": rows }));
+        let warnings: serde_json::Map<String, serde_json::Value> =
+            scenarios.iter().map(|s| (s.name().to_string(), serde_json::json!(s.warnings()))).collect();
+        println!("{}", serde_json::json!({ "rows": rows, "warnings": warnings }));
         return Ok(());
     }
 
@@ -130,6 +132,9 @@ pub fn exec(args: &EvalArgs) -> Result<()> {
             e_a_cell(&r.report),
             r.report.crash.map_or("none".to_string(), |c| c.to_string())
         );
+    }
+    for s in &scenarios {
+        crate::fly::print_warnings(s);
     }
     for s in &scenarios {
         if s.path().ramps() {

@@ -77,16 +77,55 @@ pub fn exec(args: &FlyArgs) -> Result<()> {
             "rmse_cm": report.e_a().map(|e| 100.0 * e),
             "samples": report.tracking.samples,
             "crash": report.crash,
+            "randomized": report.randomized.then(|| drawn(&scenario)),
+            "warnings": scenario.warnings(),
         });
         println!("{value}");
     } else {
         print_report(&scenario, &report);
+        if report.randomized {
+            println!("randomized {}", drawn(&scenario).join(", "));
+        }
+        print_warnings(&scenario);
         if scenario.path().ramps() {
             println!("\nE_a by reference speed (P Fig. 6-7):");
             speed_table::print(&[("cm", &bins)]);
         }
     }
     Ok(())
+}
+
+/// What `[env.randomize]` drew for the flight (`quadzen_sim::fly` flies the draw for the
+/// scenario's seed), each against the scenario's value.
+fn drawn(s: &Scenario) -> Vec<String> {
+    let flight = quadzen_sim::env::episode_flight(s, s.seed());
+    let (was, now) = (s.plant(), flight.plant().params());
+    let mut out = vec![format!("[env.randomize] drawn for seed {}", s.seed())];
+    let mut item = |name: &str, a: String, b: String| {
+        if a != b {
+            out.push(format!("{name} {b} (scenario {a})"));
+        }
+    };
+    item("mass", format!("{:.4} kg", was.vehicle.mass), format!("{:.4} kg", now.vehicle.mass));
+    item("drag", format!("{:.4?}", was.drag), format!("{:.4?}", now.drag));
+    item("kh", format!("{:.5}", was.kh), format!("{:.5}", now.kh));
+    item(
+        "motor time constant",
+        format!("{:.4} s", was.vehicle.motor_time_constant),
+        format!("{:.4} s", now.vehicle.motor_time_constant),
+    );
+    item("latency", format!("{:.4} s", was.latency), format!("{:.4} s", now.latency));
+    item("mean wind", format!("{:.3?} m/s", was.wind.mean), format!("{:.3?} m/s", now.wind.mean));
+    let speed = |r: &quadzen_sim::trajectory::Reference| format!("{:.3} m/s", r.sample(s.warmup()).v.norm());
+    item("reference speed at the warm-up's end", speed(s.reference()), speed(flight.reference()));
+    out
+}
+
+/// The scenario's warnings (`Scenario::warnings`): what is legal in it but will not fly.
+pub fn print_warnings(s: &Scenario) {
+    for w in s.warnings() {
+        println!("warning    {}: {w}", s.name());
+    }
 }
 
 /// The run's name in the viewer: the controller variant.

@@ -291,6 +291,7 @@ impl Server {
             .into(),
             autoreset: req.autoreset,
             viewer_status,
+            warnings: scenario.warnings().iter().map(|w| w.to_string()).collect(),
         };
         let handle = self.registry.insert(
             req.client_id,
