@@ -485,6 +485,26 @@ mod tests {
     }
 
     #[test]
+    fn a_make_reply_carries_what_will_not_fly_and_a_start_underground_is_refused() {
+        let s = server(Limits::default());
+        let reply = s.handle(Operation::Make, &make_request(1, "")).expect("made");
+        assert!(decode::<MakeReply>(&reply).expect("make reply").warnings.is_empty());
+        let with = |overrides: &str| {
+            let mut req: MakeRequest = quadzen_protocol::decode_request(&make_request(1, "")).expect("request");
+            req.overrides_json = overrides.into();
+            s.handle(Operation::Make, &encode(&req))
+        };
+        let reply = with(r#"{"controller": {"mass": 0.2}}"#).expect("a legal scenario is made");
+        let warnings = decode::<MakeReply>(&reply).expect("make reply").warnings;
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+        assert!(warnings[0].starts_with("`controller.mass` = 0.2: "), "{warnings:?}");
+        let e = with(r#"{"initial": {"position": [0.0, 0.0, -2.5]}, "crash": {"max_position_error": 3.0}}"#)
+            .expect_err("a start below the ground is refused");
+        assert_eq!(e.code, ErrorCode::BadScenario.code(), "{e:?}");
+        assert!(e.message.contains("`initial.position[2]`") && e.message.contains("crash.ground_z"), "{e:?}");
+    }
+
+    #[test]
     fn handles_are_random_128_bit_ids() {
         let s = server(Limits::default());
         let a = handle_of(&s.handle(Operation::Make, &make_request(1, "")).expect("made"));

@@ -285,7 +285,7 @@ fn latency_warning(s: &Scenario, out: &mut Vec<ScenarioWarning>) {
 }
 
 /// A reference that asks for more collective thrust than the rotors have. The flatness
-/// controller needs |a_ref + g z_W| along z_B, P (12) before drag (which adds to it); past the
+/// controller needs |a_ref + g z_W| along z_B, P (14) without drag; past the
 /// vehicle's most, the mixer saturates and the vehicle falls off the reference.
 fn thrust_warning(s: &Scenario, out: &mut Vec<ScenarioWarning>) {
     let reference = s.reference();
