@@ -34,6 +34,7 @@ from quadzen.errors import (
     ForeignReply,
     InvalidArgument,
     InvalidArgumentType,
+    ScenarioWarning,
     ServerLost,
     ServerUnavailable,
 )
@@ -194,6 +195,8 @@ class EnvHandle:
         )
         if self.spec.viewer_status:
             warnings.warn(self.spec.viewer_status, stacklevel=3)
+        for warning in self.spec.warnings:
+            warnings.warn(f"scenario {self.spec.scenario_name!r}: {warning}", ScenarioWarning, stacklevel=3)
         if self._save_target is not None and self.connection.recordings_dir is None:
             warnings.warn(
                 f"the server saves this recording as {viewer.removeprefix('save=')} in its --recordings-dir, "

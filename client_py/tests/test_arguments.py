@@ -55,6 +55,7 @@ SPEC = SimpleNamespace(
     action_mode="residual",
     autoreset=0,
     viewer_status="",
+    warnings=[],
 )
 
 

@@ -291,6 +291,7 @@ impl Server {
             .into(),
             autoreset: req.autoreset,
             viewer_status,
+            warnings: scenario.warnings().iter().map(|w| w.to_string()).collect(),
         };
         let handle = self.registry.insert(
             req.client_id,
@@ -481,6 +482,26 @@ mod tests {
 
     fn handle_of(reply: &[u8]) -> HandleId {
         decode::<MakeReply>(reply).expect("make reply").handle
+    }
+
+    #[test]
+    fn a_make_reply_carries_what_will_not_fly_and_a_start_underground_is_refused() {
+        let s = server(Limits::default());
+        let reply = s.handle(Operation::Make, &make_request(1, "")).expect("made");
+        assert!(decode::<MakeReply>(&reply).expect("make reply").warnings.is_empty());
+        let with = |overrides: &str| {
+            let mut req: MakeRequest = quadzen_protocol::decode_request(&make_request(1, "")).expect("request");
+            req.overrides_json = overrides.into();
+            s.handle(Operation::Make, &encode(&req))
+        };
+        let reply = with(r#"{"controller": {"mass": 0.2}}"#).expect("a legal scenario is made");
+        let warnings = decode::<MakeReply>(&reply).expect("make reply").warnings;
+        assert_eq!(warnings.len(), 1, "{warnings:?}");
+        assert!(warnings[0].starts_with("`controller.mass` = 0.2: "), "{warnings:?}");
+        let e = with(r#"{"initial": {"position": [0.0, 0.0, -2.5]}, "crash": {"max_position_error": 3.0}}"#)
+            .expect_err("a start below the ground is refused");
+        assert_eq!(e.code, ErrorCode::BadScenario.code(), "{e:?}");
+        assert!(e.message.contains("`initial.position[2]`") && e.message.contains("crash.ground_z"), "{e:?}");
     }
 
     #[test]
