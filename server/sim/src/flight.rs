@@ -110,6 +110,7 @@ impl Flight {
         if let Some(p) = &mut self.predictor {
             p.reset(0.0, cmd);
         }
+        self.controller.reset_integral();
         self.crashed = None;
         self.sampled = None;
     }
@@ -183,7 +184,9 @@ impl Flight {
     /// Draws the state estimate the controller sees now (advancing the noise stream) and the
     /// baseline controller's output for it.
     /// With latency compensation, the estimate is the one predicted ahead by the compensated
-    /// latency, flown against the reference as far ahead.
+    /// latency, flown against the reference as far ahead. An integral term, if the gains have
+    /// one, integrates this estimate's error over one control period: call this once per
+    /// control step.
     pub fn observe(&mut self) -> (Estimate, ControlOutput) {
         let now = self.plant.time();
         let mut est = self.plant.estimate();
@@ -195,6 +198,7 @@ impl Flight {
             None => 0.0,
         };
         let flat = if ahead > 0.0 { self.reference.sample(now + ahead) } else { self.sample_now() };
+        self.controller.advance_integral(&flat, &est, self.control_dt);
         let out = if self.controller.params().rate_feedforward_midpoint {
             let mid = self.reference.sample(now + ahead + 0.5 * self.control_dt);
             self.controller.compute_split(&flat, &mid, &est)

@@ -32,6 +32,15 @@ pub struct Gains {
     pub max_vel_err_z: f64,
     /// Floor on the collective thrust a_des . z_B before the k_h term, m/s^2. Default 1.
     pub min_collective: f64,
+    /// Horizontal integral gain on the position error, 1/s^3 (`control/integral.rs`).
+    /// Default 0: off, the paper's PD loop.
+    pub ki_xy: f64,
+    /// Vertical integral gain on the position error, 1/s^3. Default 0: off.
+    pub ki_z: f64,
+    /// Anti-windup clamp on the horizontal integral acceleration, m/s^2. Default 2.
+    pub integral_limit_xy: f64,
+    /// Anti-windup clamp on the vertical integral acceleration, m/s^2. Default 2.
+    pub integral_limit_z: f64,
 }
 
 impl Default for Gains {
@@ -48,6 +57,10 @@ impl Default for Gains {
             max_vel_err_xy: 1.0,
             max_vel_err_z: 0.75,
             min_collective: 1.0,
+            ki_xy: 0.0,
+            ki_z: 0.0,
+            integral_limit_xy: 2.0,
+            integral_limit_z: 2.0,
         }
     }
 }
@@ -71,6 +84,15 @@ impl Gains {
         b::MAX_VEL_ERR_XY.check(self.max_vel_err_xy)?;
         b::MAX_VEL_ERR_Z.check(self.max_vel_err_z)?;
         b::MIN_COLLECTIVE.check(self.min_collective)?;
+        b::KI_XY.check(self.ki_xy)?;
+        b::KI_Z.check(self.ki_z)?;
+        b::INTEGRAL_LIMIT_XY.check(self.integral_limit_xy)?;
+        b::INTEGRAL_LIMIT_Z.check(self.integral_limit_z)?;
         Ok(())
+    }
+
+    /// Whether the position loop has an integral term (either integral gain non-zero).
+    pub fn has_integral(&self) -> bool {
+        self.ki_xy != 0.0 || self.ki_z != 0.0
     }
 }

@@ -5,6 +5,7 @@ mod attitude;
 mod drag_coefficients;
 mod flatness;
 mod gains;
+mod integral;
 mod position;
 mod predictor;
 
@@ -104,17 +105,38 @@ impl Default for ControllerParams {
 #[derive(Debug, Clone)]
 pub struct Controller {
     params: ControllerParams,
+    /// The position loop's integral state; stays zero unless the gains have an integral term.
+    integral: integral::PositionIntegral,
 }
 
 impl Controller {
     /// A controller with the given drag model and gains.
     pub fn new(params: ControllerParams) -> Self {
-        Self { params }
+        Self { params, integral: integral::PositionIntegral::default() }
     }
 
     /// Its parameters.
     pub fn params(&self) -> &ControllerParams {
         &self.params
+    }
+
+    /// Integrates one control period `dt` of the position error of `est` against `flat` into
+    /// the integral term (`control/integral.rs`); nothing when the gains have none. Call it
+    /// once per control step, before that step's `compute`.
+    pub fn advance_integral(&mut self, flat: &FlatOutput, est: &Estimate, dt: f64) {
+        if self.params.gains.has_integral() {
+            self.integral.advance(&self.params.gains, &(flat.p - est.p), dt);
+        }
+    }
+
+    /// Empties the integral term (at the start of a flight).
+    pub fn reset_integral(&mut self) {
+        self.integral = integral::PositionIntegral::default();
+    }
+
+    /// The integral term's acceleration a_i, world, m/s^2 (zero without one).
+    pub fn integral_acceleration(&self) -> Vec3 {
+        self.integral.acceleration()
     }
 
     /// One evaluation of the control law for the reference `flat` and the estimate `est`.
@@ -135,7 +157,12 @@ impl Controller {
         let reference = reference_inputs(flat, drag, &x_b_est, &z_b_est);
         let r_ref = reference.world_from_body;
 
-        let a_fb = position::feedback_acceleration(gains, &(flat.p - est.p), &(flat.v - est.v));
+        let mut a_fb = position::feedback_acceleration(gains, &(flat.p - est.p), &(flat.v - est.v));
+        if gains.has_integral() {
+            // PID position loop: a_fb += a_i (`control/integral.rs`). Skipped when off, so that the
+            // paper's PD controller stays bit for bit.
+            a_fb += self.integral.acceleration();
+        }
         let a_des = position::desired_acceleration(&a_fb, &flat.a, &r_ref, &drag.matrix(), &flat.v);
         let q_des = position::desired_attitude(&a_des, flat.psi, &x_b_est, &z_b_est);
         let c_cmd = position::collective_command(&a_des, &r_est, &est.v, drag.kh, gains.min_collective);

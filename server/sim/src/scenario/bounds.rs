@@ -214,6 +214,12 @@ pub(crate) const LATENCY_COMPENSATION: Bound =
     Bound::closed("controller.latency_compensation", "a delay", "s", 0.0, 1.0);
 pub(crate) const MIN_COLLECTIVE: Bound =
     Bound::closed("controller.gains.min_collective", "an acceleration", "m/s^2", 0.0, 100.0);
+pub(crate) const KI_XY: Bound = Bound::closed("controller.gains.ki_xy", "a gain", "1/s^3", 0.0, 1000.0);
+pub(crate) const KI_Z: Bound = Bound::closed("controller.gains.ki_z", "a gain", "1/s^3", 0.0, 1000.0);
+pub(crate) const INTEGRAL_LIMIT_XY: Bound =
+    Bound::closed("controller.gains.integral_limit_xy", "an acceleration", "m/s^2", 0.0, 100.0);
+pub(crate) const INTEGRAL_LIMIT_Z: Bound =
+    Bound::closed("controller.gains.integral_limit_z", "an acceleration", "m/s^2", 0.0, 100.0);
 
 // [trajectory]. `center` and `speed` are shared by the kinds that have them.
 pub(crate) const POSITION: Bound = Bound::closed("trajectory.position", "a coordinate", "m", -10_000.0, 10_000.0);
@@ -337,6 +343,10 @@ pub const BOUNDS: &[Bound] = &[
     MAX_VEL_ERR_XY,
     MAX_VEL_ERR_Z,
     MIN_COLLECTIVE,
+    KI_XY,
+    KI_Z,
+    INTEGRAL_LIMIT_XY,
+    INTEGRAL_LIMIT_Z,
     POSITION,
     CENTER,
     RADIUS,
