@@ -285,6 +285,13 @@ MUTANTS = [
     Mutant("random-pair-lanes", "src/trajectory/random.rs", "visit(&pair[1], s[1], c[1]);",
            "visit(&pair[1], s[0], c[0]);",
            "random trajectory: a pair's second term given the first one's sine and cosine"),
+    # Not an effect of the plant: the position loop's optional integral term (docs/tuning.md).
+    Mutant("integral-sign", "src/control/mod.rs", "a_fb += self.integral.acceleration();",
+           "a_fb -= self.integral.acceleration();",
+           "integral term: its acceleration subtracted, so it pushes the error up instead of out"),
+    Mutant("integral-unclamped", "src/control/integral.rs",
+           "clamp(a + ki * clamp(e, e_max) * dt, a_max)", "a + ki * clamp(e, e_max) * dt",
+           "integral term: no anti-windup clamp on its state"),
 ]
 # fmt: on
 

@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 use argmin::solver::neldermead::NelderMead;
 use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::ControllerVariant;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::coefficient::{Coefficient, list_names};
@@ -24,6 +25,17 @@ use crate::simplex::Simplex;
 
 const FORMAT: &str = "quadzen-identify-checkpoint";
 const VERSION: u32 = 1;
+
+/// What a checkpoint is for: the description of one search, so that it is never resumed on
+/// another. Identification's is [`ProblemKey`]; tuning has its own.
+pub(crate) trait CheckpointKey: Serialize + DeserializeOwned + PartialEq {
+    /// The `format` field of its files.
+    const FORMAT: &'static str;
+    /// The first difference from `saved` (the checkpoint's), in words.
+    fn difference(&self, saved: &Self) -> Option<String>;
+    /// The number of coordinates of the search.
+    fn dimensions(&self) -> usize;
+}
 
 /// What makes two runs the same search.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -58,8 +70,15 @@ impl ProblemKey {
             warmup_loops: config.warmup_loops,
         })
     }
+}
 
-    /// The first difference from `other` (the checkpoint's), in words.
+impl CheckpointKey for ProblemKey {
+    const FORMAT: &'static str = FORMAT;
+
+    fn dimensions(&self) -> usize {
+        self.params.len()
+    }
+
     fn difference(&self, saved: &Self) -> Option<String> {
         let d = |d: &DragCoefficients| format!("dx {}, dy {}, dz {}, kh {}", d.dx, d.dy, d.dz, d.kh);
         let l = |v: &[f64]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>().join(",");
@@ -91,14 +110,14 @@ impl ProblemKey {
 /// Counters and records carried across runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub(crate) struct Progress {
+pub(crate) struct Progress<P> {
     /// E_a of the starting point.
     pub(crate) start_cost: f64,
     /// One record per iteration, from 0.
-    pub(crate) history: Vec<IterationRecord>,
+    pub(crate) history: Vec<IterationRecord<P>>,
 }
 
-impl Progress {
+impl<P> Progress<P> {
     pub(crate) fn iteration(&self) -> u64 {
         self.history.last().map_or(0, |r| r.iteration)
     }
@@ -106,33 +125,33 @@ impl Progress {
 
 #[derive(Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct File {
+struct File<K, P> {
     format: String,
     version: u32,
-    problem: ProblemKey,
-    progress: Progress,
+    problem: K,
+    progress: Progress<P>,
     solver: NelderMead<Vec<f64>, f64>,
 }
 
 #[derive(Serialize)]
-struct FileRef<'a> {
+struct FileRef<'a, K, P> {
     format: &'static str,
     version: u32,
-    problem: &'a ProblemKey,
-    progress: &'a Progress,
+    problem: &'a K,
+    progress: &'a Progress<P>,
     solver: &'a NelderMead<Vec<f64>, f64>,
 }
 
 /// Writes the checkpoint atomically: a temporary file in the same folder, renamed over
 /// `path`.
-pub(crate) fn save(
+pub(crate) fn save<K: CheckpointKey, P: Serialize>(
     path: &Path,
-    problem: &ProblemKey,
-    progress: &Progress,
+    problem: &K,
+    progress: &Progress<P>,
     solver: &NelderMead<Vec<f64>, f64>,
 ) -> Result<(), IdentifyError> {
     let werr = |source| IdentifyError::CheckpointWrite { path: path.to_path_buf(), source };
-    let text = serde_json::to_string(&FileRef { format: FORMAT, version: VERSION, problem, progress, solver })
+    let text = serde_json::to_string(&FileRef { format: K::FORMAT, version: VERSION, problem, progress, solver })
         .map_err(|e| werr(std::io::Error::other(e)))?;
     let tmp = temp_path(path);
     let write = || -> std::io::Result<()> {
@@ -151,11 +170,14 @@ pub(crate) fn save(
 }
 
 /// What a checkpoint restores: the records so far and the solver.
-pub(crate) type Saved = (Progress, NelderMead<Vec<f64>, f64>);
+pub(crate) type Saved<P> = (Progress<P>, NelderMead<Vec<f64>, f64>);
 
 /// Reads a checkpoint and checks that it belongs to `problem`. `Ok(None)` when there is no
 /// file yet.
-pub(crate) fn load(path: &Path, problem: &ProblemKey) -> Result<Option<Saved>, IdentifyError> {
+pub(crate) fn load<K: CheckpointKey, P: DeserializeOwned>(
+    path: &Path,
+    problem: &K,
+) -> Result<Option<Saved<P>>, IdentifyError> {
     let text = match fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -164,19 +186,19 @@ pub(crate) fn load(path: &Path, problem: &ProblemKey) -> Result<Option<Saved>, I
     let corrupt = |reason: String| IdentifyError::CheckpointCorrupt { path: path.to_path_buf(), reason };
     let value: serde_json::Value = serde_json::from_str(&text).map_err(|e| corrupt(format!("not JSON ({e})")))?;
     match value.get("format").and_then(|f| f.as_str()) {
-        Some(FORMAT) => {}
-        _ => return Err(corrupt(format!("no `\"format\": \"{FORMAT}\"` field"))),
+        Some(f) if f == K::FORMAT => {}
+        _ => return Err(corrupt(format!("no `\"format\": \"{}\"` field", K::FORMAT))),
     }
     match value.get("version").and_then(|v| v.as_u64()) {
         Some(v) if v == u64::from(VERSION) => {}
         v => return Err(corrupt(format!("format version {v:?}, this program reads version {VERSION}"))),
     }
-    let file: File = serde_json::from_value(value).map_err(|e| corrupt(e.to_string()))?;
+    let file: File<K, P> = serde_json::from_value(value).map_err(|e| corrupt(e.to_string()))?;
     if let Some(what) = problem.difference(&file.problem) {
         return Err(IdentifyError::CheckpointMismatch { path: path.to_path_buf(), what });
     }
     let simplex = Simplex::of(&file.solver).map_err(|e| corrupt(format!("solver: {e}")))?;
-    let n = problem.params.len();
+    let n = problem.dimensions();
     if simplex.vertices.len() != n + 1
         || simplex.vertices.iter().any(|(x, c)| x.len() != n || x.iter().any(|v| !v.is_finite()) || !c.is_finite())
     {

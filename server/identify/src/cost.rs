@@ -19,25 +19,74 @@ use crate::coefficient::Coefficient;
 /// L = `crash.max_position_error`, hence E_a < L; a crashed flight costs L (2 - f), with f the
 /// fraction of its control steps it flew, so earlier crashes cost more, up to 2 L.
 pub fn flight_cost(scenario: &Scenario, report: &FlightReport) -> f64 {
-    let limit = scenario.crash().max_position_error;
     let e_a = report.tracking.rmse;
     if report.crash.is_none() && report.tracking.samples > 0 && e_a.is_finite() {
         return e_a;
     }
+    crash_cost(scenario, report.steps)
+}
+
+/// What a flight of `scenario` that crashed (or measured nothing) after `steps` control steps
+/// costs: L (2 - f), f the fraction of the steps it flew (see [`flight_cost`]).
+pub(crate) fn crash_cost(scenario: &Scenario, steps: usize) -> f64 {
+    let limit = scenario.crash().max_position_error;
     let total = scenario.total_steps().max(1);
-    let flown = (report.steps.min(total) as f64) / total as f64;
+    let flown = (steps.min(total) as f64) / total as f64;
     limit * (2.0 - flown)
+}
+
+/// What a search minimises: a deterministic cost of a point of R^n, and what that point
+/// means (drag coefficients for identification, gains for tuning).
+pub(crate) trait Objective: Sync {
+    /// What a point is, as records and results show it.
+    type Point;
+    /// The point of a parameter vector.
+    fn point(&self, x: &[f64]) -> Self::Point;
+    /// The cost of a parameter vector: flights, so deterministic and slow.
+    fn cost(&self, x: &[f64]) -> f64;
+    /// Flights one cost flies.
+    fn flights_per_cost(&self) -> u64 {
+        1
+    }
+}
+
+/// Identification's objective: E_a of the scenario flown with trial coefficients.
+pub(crate) struct DragObjective {
+    /// The scenario with the identification's run length.
+    pub(crate) scenario: Scenario,
+    /// Which coefficient each entry of the parameter vector is.
+    pub(crate) params: Vec<Coefficient>,
+    /// The coefficients not varied.
+    pub(crate) base: DragCoefficients,
+}
+
+impl DragObjective {
+    /// The parameter vector of a coefficient set.
+    pub(crate) fn vector(&self, d: &DragCoefficients) -> Vec<f64> {
+        self.params.iter().map(|c| c.get(d)).collect()
+    }
+}
+
+impl Objective for DragObjective {
+    type Point = DragCoefficients;
+
+    fn point(&self, x: &[f64]) -> DragCoefficients {
+        let mut d = self.base;
+        for (c, v) in self.params.iter().zip(x) {
+            c.set(&mut d, *v);
+        }
+        d
+    }
+
+    fn cost(&self, x: &[f64]) -> f64 {
+        evaluate_on(&self.scenario, self.point(x))
+    }
 }
 
 /// The search's cost function over the parameter vector, with a cache of costs computed
 /// ahead.
-pub(crate) struct FlightCost {
-    /// The scenario with the identification's run length.
-    scenario: Scenario,
-    /// Which coefficient each entry of the parameter vector is.
-    params: Vec<Coefficient>,
-    /// The coefficients not varied.
-    base: DragCoefficients,
+pub(crate) struct FlightCost<O> {
+    objective: O,
     /// Costs flown ahead, by the bits of the parameter vector.
     cache: Mutex<HashMap<Vec<u64>, f64>>,
     /// Flights flown in all.
@@ -48,21 +97,21 @@ pub(crate) struct FlightCost {
     pool: Option<rayon::ThreadPool>,
 }
 
-impl FlightCost {
-    pub(crate) fn new(
-        scenario: Scenario,
-        params: Vec<Coefficient>,
-        base: DragCoefficients,
-        pool: Option<rayon::ThreadPool>,
-    ) -> Self {
-        Self {
-            scenario,
-            params,
-            base,
-            cache: Mutex::default(),
-            flights: AtomicU64::new(0),
-            misses: AtomicU64::new(0),
-            pool,
+impl<O: Objective> FlightCost<O> {
+    pub(crate) fn new(objective: O, pool: Option<rayon::ThreadPool>) -> Self {
+        Self { objective, cache: Mutex::default(), flights: AtomicU64::new(0), misses: AtomicU64::new(0), pool }
+    }
+
+    /// The objective.
+    pub(crate) fn objective(&self) -> &O {
+        &self.objective
+    }
+
+    /// Runs `f` on this search's thread pool.
+    pub(crate) fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(pool) => pool.install(f),
+            None => f(),
         }
     }
 
@@ -71,24 +120,15 @@ impl FlightCost {
         self.pool.as_ref().map_or_else(rayon::current_num_threads, rayon::ThreadPool::current_num_threads)
     }
 
-    /// The full coefficient set for a parameter vector.
-    pub(crate) fn coefficients(&self, x: &[f64]) -> DragCoefficients {
-        let mut d = self.base;
-        for (c, v) in self.params.iter().zip(x) {
-            c.set(&mut d, *v);
-        }
-        d
-    }
-
-    /// The parameter vector of a coefficient set.
-    pub(crate) fn vector(&self, d: &DragCoefficients) -> Vec<f64> {
-        self.params.iter().map(|c| c.get(d)).collect()
+    /// The point of a parameter vector.
+    pub(crate) fn point(&self, x: &[f64]) -> O::Point {
+        self.objective.point(x)
     }
 
     /// Flies once, without the cache.
     pub(crate) fn fly(&self, x: &[f64]) -> f64 {
-        self.flights.fetch_add(1, Ordering::Relaxed);
-        evaluate_on(&self.scenario, self.coefficients(x))
+        self.flights.fetch_add(self.objective.flights_per_cost(), Ordering::Relaxed);
+        self.objective.cost(x)
     }
 
     /// Flies every point not yet known, in parallel on the current rayon pool.
@@ -103,11 +143,7 @@ impl FlightCost {
             }
             seen
         };
-        let fly_all = || -> Vec<f64> { missing.par_iter().map(|x| self.fly(x)).collect() };
-        let costs = match &self.pool {
-            Some(pool) => pool.install(fly_all),
-            None => fly_all(),
-        };
+        let costs = self.install(|| -> Vec<f64> { missing.par_iter().map(|x| self.fly(x)).collect() });
         let mut cache = self.lock();
         for (x, c) in missing.into_iter().zip(costs) {
             cache.insert(key(x), c);
@@ -151,9 +187,9 @@ fn key(x: &[f64]) -> Vec<u64> {
 }
 
 /// What argmin's solver calls: the cached cost, or a flight.
-pub(crate) struct CostFn<'a>(pub(crate) &'a FlightCost);
+pub(crate) struct CostFn<'a, O>(pub(crate) &'a FlightCost<O>);
 
-impl CostFunction for CostFn<'_> {
+impl<O: Objective> CostFunction for CostFn<'_, O> {
     type Param = Vec<f64>;
     type Output = f64;
 

@@ -12,6 +12,23 @@ pub enum IdentifyError {
         /// The name as given.
         name: String,
     },
+    /// A gain name that `tune` does not know.
+    #[error("unknown gain `{name}`: expected a comma-separated list of {allowed}")]
+    UnknownGain {
+        /// The name as given.
+        name: String,
+        /// The names allowed.
+        allowed: String,
+    },
+    /// A held-out scenario or seed asked for as part of a tuning objective.
+    #[error(
+        "{what} is held out: the comparisons of docs/results.md evaluate on it, so tuning on it would tune on the \
+         test set; tune on training scenarios (e.g. train_random) and seeds below 1000"
+    )]
+    HeldOut {
+        /// Which input, e.g. "scenario `circle_gusts`" or "seed 1003".
+        what: String,
+    },
     /// A parameter named twice.
     #[error("parameter `{name}` is given twice")]
     DuplicateParameter {

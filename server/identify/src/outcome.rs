@@ -6,27 +6,29 @@ use quadzen_sim::control::DragCoefficients;
 use serde::{Deserialize, Serialize};
 
 /// The search after one Nelder–Mead iteration (iteration 0: the first simplex evaluated).
+/// `P` is what a point of the search is: drag coefficients for `identify`, gains for `tune`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct IterationRecord {
+pub struct IterationRecord<P = DragCoefficients> {
     /// Iterations done, counted over resumed runs.
     pub iteration: u64,
     /// What the iteration did: Reflection, Expansion, ContractionOutside, ContractionInside,
     /// Shrink (argmin's names), or `initial simplex`.
     pub action: String,
     /// The best vertex so far.
-    pub best: DragCoefficients,
+    pub best: P,
     /// Its cost, E_a in m (see [`flight_cost`](crate::flight_cost)).
     pub best_cost: f64,
-    /// Largest change of any identified coefficient of the best vertex in this iteration;
-    /// `None` at iteration 0.
+    /// Largest change of any searched coordinate of the best vertex in this iteration;
+    /// `None` at iteration 0 (identify's coordinates are the coefficients; tune's are scaled
+    /// gains, `TuneConfig`).
     pub best_change: Option<f64>,
-    /// Largest distance, in any identified coefficient, of a vertex from the best one.
+    /// Largest distance, in any searched coordinate, of a vertex from the best one.
     pub spread: f64,
     /// Flights flown so far, counted over resumed runs (speculative ones included).
     pub flights: u64,
 }
 
-impl IterationRecord {
+impl<P> IterationRecord<P> {
     /// Whether this iteration meets the stopping rule at tolerance `tol`.
     pub fn converged(&self, tol: f64) -> bool {
         self.best_change.is_some_and(|c| c < tol) && self.spread < tol

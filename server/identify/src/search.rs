@@ -10,9 +10,14 @@ use argmin::core::{IterState, Problem, Solver, State};
 use argmin::solver::neldermead::NelderMead;
 use quadzen_sim::control::DragCoefficients;
 
-use crate::checkpoint::{self, ProblemKey, Progress};
+use std::path::Path;
+
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use crate::checkpoint::{self, CheckpointKey, ProblemKey, Progress};
 use crate::config::IdentifyConfig;
-use crate::cost::{CostFn, FlightCost};
+use crate::cost::{CostFn, DragObjective, FlightCost, Objective};
 use crate::error::IdentifyError;
 use crate::outcome::{IdentifyOutcome, IterationRecord, StopReason};
 use crate::simplex::{Simplex, Step};
@@ -41,21 +46,94 @@ pub fn identify(
 /// ahead (0 when the predictions of [`fly_ahead`] hold).
 fn search(
     config: &IdentifyConfig,
-    mut on_iteration: impl FnMut(&IterationRecord),
+    on_iteration: impl FnMut(&IterationRecord),
 ) -> Result<(IdentifyOutcome, u64), IdentifyError> {
     config.validate()?;
-    let pool = match config.parallelism {
-        0 => None,
-        n => Some(rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| {
-            IdentifyError::setting("parallelism", n, format!("a number of threads this machine can start ({e})"))
-        })?),
-    };
-    let cost = FlightCost::new(config.flight_scenario()?, config.params.clone(), config.start, pool);
+    let objective =
+        DragObjective { scenario: config.flight_scenario()?, params: config.params.clone(), base: config.start };
+    let cost = FlightCost::new(objective, thread_pool(config.parallelism)?);
     let key = ProblemKey::new(config)?;
-    let mut problem = Problem::new(CostFn(&cost));
+    let start = cost.objective().vector(&config.start);
+    let settings = Settings {
+        start: &start,
+        steps: &config.steps,
+        tol: config.tol,
+        max_iter: config.max_iter,
+        checkpoint: config.checkpoint.as_deref(),
+    };
+    let found = nelder_mead(&cost, &key, &settings, on_iteration)?;
+    let outcome = IdentifyOutcome {
+        coefficients: cost.point(&found.best),
+        cost: found.cost,
+        start: config.start,
+        start_cost: found.start_cost,
+        iterations: found.iterations,
+        stop: found.stop,
+        flights: found.flights,
+        resumed_from: found.resumed_from,
+        history: found.history,
+    };
+    Ok((outcome, cost.misses()))
+}
 
-    let resumed = match &config.checkpoint {
-        Some(path) => checkpoint::load(path, &key)?,
+/// A rayon pool of `n` threads; `None` (rayon's global pool, one thread per core) for 0.
+pub(crate) fn thread_pool(n: usize) -> Result<Option<rayon::ThreadPool>, IdentifyError> {
+    match n {
+        0 => Ok(None),
+        n => rayon::ThreadPoolBuilder::new().num_threads(n).build().map(Some).map_err(|e| {
+            IdentifyError::setting("parallelism", n, format!("a number of threads this machine can start ({e})"))
+        }),
+    }
+}
+
+/// How a search starts and stops.
+pub(crate) struct Settings<'a> {
+    /// The starting point.
+    pub(crate) start: &'a [f64],
+    /// First simplex: the start, and the start moved by `steps[i]` along coordinate i.
+    pub(crate) steps: &'a [f64],
+    /// Converged when the best vertex moves by less than this in every coordinate and every
+    /// vertex lies within it of the best.
+    pub(crate) tol: f64,
+    /// Iterations in all, resumed ones included.
+    pub(crate) max_iter: u64,
+    /// Where the search is saved after every iteration and resumed from.
+    pub(crate) checkpoint: Option<&'a Path>,
+}
+
+/// What a search found.
+pub(crate) struct Found<P> {
+    /// The best vertex.
+    pub(crate) best: Vec<f64>,
+    /// Its cost.
+    pub(crate) cost: f64,
+    /// The cost of the start.
+    pub(crate) start_cost: f64,
+    pub(crate) iterations: u64,
+    pub(crate) stop: StopReason,
+    pub(crate) flights: u64,
+    pub(crate) resumed_from: Option<u64>,
+    pub(crate) history: Vec<IterationRecord<P>>,
+}
+
+/// argmin's Nelder–Mead on `cost` from `settings.start`, with the points of every iteration
+/// flown ahead in parallel and a checkpoint (described by `key`) after every iteration. Both
+/// `identify` and `tune` run it; the result does not depend on the pool's width nor on
+/// resuming.
+pub(crate) fn nelder_mead<O, K>(
+    cost: &FlightCost<O>,
+    key: &K,
+    settings: &Settings<'_>,
+    mut on_iteration: impl FnMut(&IterationRecord<O::Point>),
+) -> Result<Found<O::Point>, IdentifyError>
+where
+    O: Objective,
+    O::Point: Serialize + DeserializeOwned,
+    K: CheckpointKey,
+{
+    let mut problem = Problem::new(CostFn(cost));
+    let resumed = match settings.checkpoint {
+        Some(path) => checkpoint::load::<K, O::Point>(path, key)?,
         None => None,
     };
     let resumed_from = resumed.as_ref().map(|(p, _)| p.iteration());
@@ -70,9 +148,9 @@ fn search(
             (nm, progress)
         }
         None => {
-            let start = cost.vector(&config.start);
+            let start = settings.start.to_vec();
             let mut vertices = vec![start.clone()];
-            for (i, step) in config.steps.iter().enumerate() {
+            for (i, step) in settings.steps.iter().enumerate() {
                 let mut v = start.clone();
                 v[i] += step;
                 vertices.push(v);
@@ -82,11 +160,11 @@ fn search(
             let mut nm: Nm = NelderMead::new(vertices).with_sd_tolerance(0.0)?;
             nm.init(&mut problem, NmState::new())?;
             let simplex = view(&nm)?;
-            let record = record(&cost, &simplex, 0, "initial simplex", None, flights());
+            let record = record(cost, &simplex, 0, "initial simplex", None, flights());
             on_iteration(&record);
             let progress = Progress { start_cost, history: vec![record] };
-            if let Some(path) = &config.checkpoint {
-                checkpoint::save(path, &key, &progress, &nm)?;
+            if let Some(path) = settings.checkpoint {
+                checkpoint::save(path, key, &progress, &nm)?;
             }
             (nm, progress)
         }
@@ -94,41 +172,39 @@ fn search(
 
     let stop = loop {
         let last = progress.history.last().ok_or_else(|| IdentifyError::Internal("no iteration record".into()))?;
-        if last.converged(config.tol) {
+        if last.converged(settings.tol) {
             break StopReason::Converged;
         }
-        if last.iteration >= config.max_iter {
+        if last.iteration >= settings.max_iter {
             break StopReason::MaxIterations;
         }
         let before = view(&nm)?;
-        fly_ahead(&cost, &before);
+        fly_ahead(cost, &before);
         let (_, kv) = nm.next_iter(&mut problem, NmState::new())?;
         cost.clear();
         let after = view(&nm)?;
         let change = before.best().0.iter().zip(&after.best().0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         let action = kv.and_then(|kv| kv.get("action").and_then(|a| a.get_string())).unwrap_or_default();
-        let record = record(&cost, &after, last.iteration + 1, &action, Some(change), flights());
+        let record = record(cost, &after, last.iteration + 1, &action, Some(change), flights());
         on_iteration(&record);
         progress.history.push(record);
-        if let Some(path) = &config.checkpoint {
-            checkpoint::save(path, &key, &progress, &nm)?;
+        if let Some(path) = settings.checkpoint {
+            checkpoint::save(path, key, &progress, &nm)?;
         }
     };
 
     let simplex = view(&nm)?;
     let (best, best_cost) = simplex.best();
-    let outcome = IdentifyOutcome {
-        coefficients: cost.coefficients(best),
+    Ok(Found {
+        best: best.clone(),
         cost: *best_cost,
-        start: config.start,
         start_cost: progress.start_cost,
         iterations: progress.iteration(),
         stop,
         flights: flights(),
         resumed_from,
         history: progress.history,
-    };
-    Ok((outcome, cost.misses()))
+    })
 }
 
 /// The cost `config` assigns to `drag`: one flight of the identification's length.
@@ -140,7 +216,7 @@ pub fn evaluate(config: &IdentifyConfig, drag: DragCoefficients) -> Result<f64, 
 /// Flies, as far as spare cores allow, every point the next iteration will ask for: the
 /// reflected point with speculative second points beside it, then the second point the
 /// reflected cost calls for, then the shrunk vertices if the contraction fails.
-fn fly_ahead(cost: &FlightCost, simplex: &Simplex) {
+fn fly_ahead<O: Objective>(cost: &FlightCost<O>, simplex: &Simplex) {
     let width = cost.width();
     let c = simplex.candidates();
     let mut first = vec![c.reflected.clone()];
@@ -160,19 +236,19 @@ fn view(nm: &Nm) -> Result<Simplex, IdentifyError> {
     Simplex::of(nm).map_err(|e| IdentifyError::Internal(format!("reading the simplex: {e}")))
 }
 
-fn record(
-    cost: &FlightCost,
+fn record<O: Objective>(
+    cost: &FlightCost<O>,
     simplex: &Simplex,
     iteration: u64,
     action: &str,
     best_change: Option<f64>,
     flights: u64,
-) -> IterationRecord {
+) -> IterationRecord<O::Point> {
     let (best, best_cost) = simplex.best();
     IterationRecord {
         iteration,
         action: action.to_string(),
-        best: cost.coefficients(best),
+        best: cost.point(best),
         best_cost: *best_cost,
         best_change,
         spread: simplex.spread(),
