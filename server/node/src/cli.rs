@@ -27,6 +27,8 @@ pub enum Command {
     Eval(EvalArgs),
     /// Identify the rotor-drag coefficients by Nelder-Mead on repeated flights (P §VI).
     Identify(crate::identify::IdentifyArgs),
+    /// Tune the controller's gains by Nelder-Mead on training episodes (seeds below 1000).
+    Tune(crate::tune::TuneArgs),
     /// Serve environments over Zenoh (make/reset/step/close), for the Python client.
     Serve(crate::serve::ServeArgs),
     /// Route between servers and clients on several hosts: a Zenoh router (same endpoint

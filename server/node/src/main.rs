@@ -13,6 +13,7 @@ mod scenarios;
 mod serve;
 mod servers;
 mod speed_table;
+mod tune;
 mod viz;
 
 use std::process::ExitCode;
@@ -26,6 +27,7 @@ fn main() -> ExitCode {
         cli::Command::Fly(args) => fly::exec(&args),
         cli::Command::Eval(args) => eval::exec(&args),
         cli::Command::Identify(args) => identify::exec(&args),
+        cli::Command::Tune(args) => tune::exec(&args),
         cli::Command::Serve(args) => serve::exec(&args),
         cli::Command::Echo(args) => echo::exec(&args),
         cli::Command::Blueprint(args) => blueprint::exec(&args),
