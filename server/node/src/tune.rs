@@ -129,10 +129,12 @@ pub fn exec(args: &TuneArgs) -> Result<()> {
     let outcome = outcome.with_context(|| format!("tuning on {}", names.join(", ")))?;
     let seconds = started.elapsed().as_secs_f64();
     let how = format!(
-        "quadzen tune {} --seeds {} --params {}{}{}; {:.0} s",
+        "quadzen tune {} --seeds {} --params {} --tol {} --max-iter {}{}{}; {:.0} s",
         args.scenario.iter().map(|s| format!("--scenario {s}")).collect::<Vec<_>>().join(" "),
         seeds_text(&config.seeds),
         config.params.iter().map(|g| g.name()).collect::<Vec<_>>().join(","),
+        config.tol,
+        config.max_iter,
         if args.effort_weight > 0.0 { format!(" --effort-weight {}", args.effort_weight) } else { String::new() },
         args.duration.map_or(String::new(), |d| format!(" --duration {d}")),
         seconds
