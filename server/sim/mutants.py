@@ -324,6 +324,13 @@ MUTANTS = [
     Mutant("feasible-hover-thrust-error-ignored", "src/scenario/feasibility.rs",
            "let need = GRAVITY * (mass / (believed * gain) - 1.0);", "let need = GRAVITY * (mass / believed - 1.0);",
            "what cannot fly: the hover rule without the rotors' thrust error"),
+    # Not an effect of the plant: the position loop's optional integral term (docs/tuning.md).
+    Mutant("integral-sign", "src/control/mod.rs", "a_fb += self.integral.acceleration();",
+           "a_fb -= self.integral.acceleration();",
+           "integral term: its acceleration subtracted, so it pushes the error up instead of out"),
+    Mutant("integral-unclamped", "src/control/integral.rs",
+           "clamp(a + ki * clamp(e, e_max) * dt, a_max)", "a + ki * clamp(e, e_max) * dt",
+           "integral term: no anti-windup clamp on its state"),
 ]
 # fmt: on
 
