@@ -20,6 +20,7 @@ use super::registry::{Handle, HandleId, Registry, lock};
 use super::render;
 use super::view;
 use super::viewer_policy::ViewerPolicy;
+use super::viewer_slots::ViewerSlots;
 use crate::scenarios::BUILTIN;
 
 /// Limits that keep one client from taking the server down. `docs/security.md` lists them.
@@ -70,6 +71,8 @@ pub struct Server {
     pub limits: Limits,
     /// Where a request may send recordings.
     pub viewers: ViewerPolicy,
+    /// Live viewer streams, against `viewers.max_viewers`.
+    pub viewer_slots: ViewerSlots,
 }
 
 type Reply = Result<Vec<u8>, ErrorReply>;
@@ -93,7 +96,7 @@ fn env_err(e: EnvError) -> ErrorReply {
 }
 
 /// The step has happened; a failing viewer must not cost the client its result.
-fn stop_viewing(viewers: &mut Vec<view::EnvViewer>, e: anyhow::Error) {
+fn stop_viewing(viewers: &mut view::Viewers, e: anyhow::Error) {
     tracing::warn!("viewer failed, viewing stopped for this handle: {e:#}");
     viewers.clear();
 }
@@ -105,7 +108,7 @@ fn space(b: BoxSpace) -> SpaceSpec {
 impl Server {
     /// A server with no handles.
     pub fn new(limits: Limits, viewers: ViewerPolicy) -> Self {
-        Self { registry: Registry::default(), limits, viewers }
+        Self { registry: Registry::default(), limits, viewers, viewer_slots: ViewerSlots::default() }
     }
 
     /// Handles one request of operation `op`.
@@ -191,11 +194,23 @@ impl Server {
                 format!("view_envs: {} envs asked for, at most {MAX_VIEW_ENVS} may be viewed", req.view_envs.len()),
             ));
         }
-        // The viewer is checked against the server's policy before anything is built.
+        // The viewer takes a slot of the cap, then is checked against the server's policy,
+        // before anything is built (so a refused `save=` leaves no file).
         let sink = if req.viewer.is_empty() {
             None
         } else {
-            Some(self.viewers.sink(&req.viewer).map_err(|e| ErrorReply::new(e.code(), e.to_string()))?)
+            let max = self.viewers.max_viewers;
+            let slot = self.viewer_slots.take(max).map_err(|live| {
+                ErrorReply::new(
+                    ErrorCode::Limit,
+                    format!(
+                        "viewer `{}`: the server already streams {live} viewers, its limit (--max-viewers {max}); \
+                         close a viewed handle or make this one without a viewer",
+                        truncate(req.viewer.clone(), QUOTE_BYTES)
+                    ),
+                )
+            })?;
+            Some((self.viewers.sink(&req.viewer).map_err(|e| ErrorReply::new(e.code(), e.to_string()))?, slot))
         };
         // Taken before the scenario is built, in one atomic step: concurrent makes cannot
         // together exceed the limit, and a refused make gives the envs back on return.
@@ -260,8 +275,8 @@ impl Server {
         }
         let scenario = Arc::new(scenario);
         let (viewers, viewer_status) = match sink {
-            None => (Vec::new(), String::new()),
-            Some(sink) => {
+            None => (view::Viewers::default(), String::new()),
+            Some((sink, slot)) => {
                 let view = view::ViewRequest {
                     sink: &sink,
                     spec: &req.viewer,
@@ -269,7 +284,8 @@ impl Server {
                     run: &req.view_run,
                     recording_id: &req.recording_id,
                 };
-                view::open(&view, &scenario, n).map_err(|e| ErrorReply::new(ErrorCode::Malformed, format!("{e:#}")))?
+                view::open(&view, &scenario, n, slot)
+                    .map_err(|e| ErrorReply::new(ErrorCode::Malformed, format!("{e:#}")))?
             }
         };
         let batch = TrackEnvBatch::new(scenario.clone(), n, req.seed, autoreset);

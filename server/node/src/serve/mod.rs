@@ -7,10 +7,11 @@ mod registry;
 mod render;
 mod view;
 mod viewer_policy;
+mod viewer_slots;
 pub mod zenoh_args;
 
 pub use handlers::{DEFAULT_MAX_STEP_COST, Limits, Server};
-pub use viewer_policy::{DEFAULT_ALLOWED_HOSTS, ViewerPolicy};
+pub use viewer_policy::{DEFAULT_ALLOWED_HOSTS, DEFAULT_MAX_VIEWERS, ViewerPolicy};
 pub use zenoh_args::{ZenohArgs, effective as effective_zenoh, is_loopback_endpoint};
 
 use std::path::PathBuf;
@@ -65,6 +66,10 @@ pub struct ServeArgs {
     /// default of 127.0.0.1, localhost and ::1).
     #[arg(long = "viewer-allow", value_name = "HOST")]
     pub viewer_allow: Vec<String>,
+    /// Most live viewer streams (`connect=` and `save=`) over all handles; more get a `limit`
+    /// error at `make`. Each holds a few threads until it has ended.
+    #[arg(long, default_value_t = DEFAULT_MAX_VIEWERS, value_parser = clap::value_parser!(u64).range(0..=4096).map(|n| n as usize))]
+    pub max_viewers: usize,
     /// Stop once no client's liveliness token has been seen for this long, s (from the start
     /// when none ever connects). The Python client starts its shared embedded server so.
     #[arg(long, value_name = "SECS", value_parser = clap::value_parser!(u64).range(1..))]
@@ -90,8 +95,14 @@ pub fn exec(args: &ServeArgs) -> Result<()> {
         .max_blocking_threads(args.max_in_flight as usize)
         .build()
         .context("starting the async runtime")?;
-    rt.block_on(serve(args))
+    let served = rt.block_on(serve(args));
+    // Whatever still runs (a request mid-step, a viewer's link ending) must not hold the exit.
+    rt.shutdown_timeout(SHUTDOWN_GRACE);
+    served
 }
+
+/// Longest the server waits, once stopped, for work still running.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
 
 async fn serve(args: &ServeArgs) -> Result<()> {
     let config = args.zenoh.config()?;
@@ -110,6 +121,7 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         } else {
             args.viewer_allow.clone()
         },
+        max_viewers: args.max_viewers,
     };
     let server = Arc::new(Server::new(limits, viewers));
     let in_flight = Arc::new(Semaphore::new(args.max_in_flight as usize));

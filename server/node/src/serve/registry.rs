@@ -23,7 +23,7 @@ pub struct Handle {
     /// Output buffers reused across steps.
     pub out: BatchOutput,
     /// Loggers of the viewed envs (empty when not viewing: then viewing costs nothing).
-    pub viewers: Vec<super::view::EnvViewer>,
+    pub viewers: super::view::Viewers,
     /// Trails of the rendered envs (empty until a `render`).
     pub frames: super::render::Frames,
 }
@@ -121,7 +121,8 @@ impl Registry {
     /// then its envs and capacity go.
     pub fn remove(&self, id: HandleId) -> bool {
         let removed = lock(&self.handles).remove(&id);
-        // Dropped here, after the map's lock: a viewer may flush a file on drop.
+        // Dropped here, after the map's lock: a viewer may flush a file on drop (a `connect=`
+        // viewer never waits: its link finishes on a thread of its own).
         removed.is_some()
     }
 

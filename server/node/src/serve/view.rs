@@ -1,15 +1,49 @@
 //! Viewing a handle's envs in rerun from the server: the client asks at `make`, the server logs.
 
-use anyhow::Result;
+use std::sync::Arc;
+
+use anyhow::{Result, anyhow};
 use quadzen_sim::env::{BatchOutput, TrackEnvBatch};
 use quadzen_sim::scenario::Scenario;
 
-use crate::viz::{self, FlightLogger, Sink};
+use super::viewer_slots::ViewerSlot;
+use crate::viz::{self, FlightLogger, LinkState, Sink};
 
 /// The logger of one viewed env.
-pub struct EnvViewer {
+struct EnvViewer {
     env: usize,
     logger: FlightLogger,
+}
+
+/// A handle's viewer: the loggers of its viewed envs, the health of a `connect=` link, and the
+/// slot of the server's viewer cap a `save=` stream holds (a link holds its own slot until its
+/// thread ends). Empty when not viewing.
+#[derive(Default)]
+pub struct Viewers {
+    // Dropped in this order: the loggers send what they buffered, then the slot goes.
+    envs: Vec<EnvViewer>,
+    link: Option<Arc<LinkState>>,
+    _slot: Option<ViewerSlot>,
+}
+
+impl Viewers {
+    /// Whether no env is viewed.
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// Stops viewing. Never waits on a viewer: a `connect=` link finishes on its own thread.
+    pub fn clear(&mut self) {
+        *self = Self::default();
+    }
+
+    /// Why the link dropped the viewer, if it did.
+    fn failure(&self) -> Result<()> {
+        match self.link.as_ref().and_then(|l| l.failure()) {
+            Some(why) => Err(anyhow!("{why}")),
+            None => Ok(()),
+        }
+    }
 }
 
 /// Longest `view_run`, in characters.
@@ -73,9 +107,16 @@ fn color_slot(view_run: &str, k: usize) -> usize {
 }
 
 /// Opens the viewer `req.sink` for envs `req.envs` (env 0 when empty), with names already
-/// passed by [`check_names`]. `Ok((vec![], message))` when no viewer could be reached: the
-/// envs run without viewing and the client is told why.
-pub fn open(req: &ViewRequest<'_>, scenario: &Scenario, num_envs: usize) -> Result<(Vec<EnvViewer>, String)> {
+/// passed by [`check_names`], holding `slot` of the server's viewer cap. A `connect=` viewer
+/// gets a guarded link (`viz::open_guarded`) on the current Tokio runtime. `Ok((empty,
+/// message))` when no viewer could be reached: the envs run without viewing and the client is
+/// told why.
+pub fn open(
+    req: &ViewRequest<'_>,
+    scenario: &Scenario,
+    num_envs: usize,
+    slot: ViewerSlot,
+) -> Result<(Viewers, String)> {
     let spec = req.spec;
     let indices: Vec<usize> =
         if req.envs.is_empty() { vec![0] } else { req.envs.iter().map(|&i| i as usize).collect() };
@@ -83,13 +124,25 @@ pub fn open(req: &ViewRequest<'_>, scenario: &Scenario, num_envs: usize) -> Resu
         anyhow::bail!("view_envs: env {bad} does not exist in a handle of {num_envs} envs");
     }
     let recording_id = (!req.recording_id.is_empty()).then_some(req.recording_id);
-    let Some(rec) = viz::open(req.sink, viz::SERVE_APPLICATION, recording_id)? else {
-        return Ok((Vec::new(), format!("no rerun viewer reachable for `{spec}`; the envs run without viewing")));
+    let opened = match req.sink {
+        Sink::Connect(url) => {
+            let runtime = tokio::runtime::Handle::try_current()
+                .map_err(|e| anyhow!("viewer `{spec}`: no async runtime for its link: {e}"))?;
+            viz::open_guarded(url, viz::SERVE_APPLICATION, recording_id, &runtime, Box::new(slot))?
+                .map(|(rec, link)| (rec, Some(link), None))
+        }
+        sink => viz::open(sink, viz::SERVE_APPLICATION, recording_id)?.map(|rec| (rec, None, Some(slot))),
+    };
+    let Some((rec, link, slot)) = opened else {
+        return Ok((
+            Viewers::default(),
+            format!("no rerun viewer reachable for `{spec}`; the envs run without viewing"),
+        ));
     };
     let scene = scenario.name().to_string();
     viz::log_scene(&rec, &scene, scenario.reference(), scenario.warmup() + scenario.duration())?;
     viz::send_blueprint(&rec, std::slice::from_ref(&scene))?;
-    let viewers = indices
+    let envs = indices
         .iter()
         .enumerate()
         .map(|(k, &env)| {
@@ -99,12 +152,19 @@ pub fn open(req: &ViewRequest<'_>, scenario: &Scenario, num_envs: usize) -> Resu
                 .map(|logger| EnvViewer { env, logger })
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok((viewers, String::new()))
+    let viewers = Viewers { envs, link, _slot: slot };
+    // A viewer dropped while the scene went out is reported now, at `make`.
+    match viewers.failure() {
+        Ok(()) => Ok((viewers, String::new())),
+        Err(e) => Ok((Viewers::default(), format!("rerun viewer `{spec}` dropped: {e}; the envs run without viewing"))),
+    }
 }
 
-/// Logs what the last step or reset did to the viewed envs.
-pub fn after_step(viewers: &mut [EnvViewer], batch: &TrackEnvBatch, out: &BatchOutput) -> Result<()> {
-    for v in viewers {
+/// Logs what the last step or reset did to the viewed envs; an error once the link has dropped
+/// the viewer.
+pub fn after_step(viewers: &mut Viewers, batch: &TrackEnvBatch, out: &BatchOutput) -> Result<()> {
+    viewers.failure()?;
+    for v in &mut viewers.envs {
         let ended_now = out.final_mask.get(v.env).copied() == Some(1);
         let was_reset = out.reset_mask.get(v.env).copied() == Some(1);
         if (!was_reset || ended_now)
@@ -120,8 +180,9 @@ pub fn after_step(viewers: &mut [EnvViewer], batch: &TrackEnvBatch, out: &BatchO
 }
 
 /// Marks a new episode for the viewed envs that a reset request reset.
-pub fn after_reset(viewers: &mut [EnvViewer], out: &BatchOutput) -> Result<()> {
-    for v in viewers {
+pub fn after_reset(viewers: &mut Viewers, out: &BatchOutput) -> Result<()> {
+    viewers.failure()?;
+    for v in &mut viewers.envs {
         if out.reset_mask.get(v.env).copied() == Some(1) {
             v.logger.new_episode()?;
         }

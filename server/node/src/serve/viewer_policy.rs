@@ -13,6 +13,9 @@ use crate::viz::Sink;
 
 /// Hosts a `connect=` URL may name by default: this machine only.
 pub const DEFAULT_ALLOWED_HOSTS: [&str; 3] = ["127.0.0.1", "localhost", "::1"];
+/// Live viewer streams (`connect=` and `save=`) over all handles, by default. Each holds about
+/// four threads and a bounded send queue (docs/viewer.md).
+pub const DEFAULT_MAX_VIEWERS: usize = 32;
 /// Longest recording file name, bytes.
 const MAX_NAME_BYTES: usize = 128;
 
@@ -23,11 +26,17 @@ pub struct ViewerPolicy {
     pub recordings_dir: Option<PathBuf>,
     /// Hosts a `connect=URL` may name (exact, case-insensitive).
     pub allowed_hosts: Vec<String>,
+    /// Most live viewer streams over all handles.
+    pub max_viewers: usize,
 }
 
 impl Default for ViewerPolicy {
     fn default() -> Self {
-        Self { recordings_dir: None, allowed_hosts: DEFAULT_ALLOWED_HOSTS.map(String::from).into() }
+        Self {
+            recordings_dir: None,
+            allowed_hosts: DEFAULT_ALLOWED_HOSTS.map(String::from).into(),
+            max_viewers: DEFAULT_MAX_VIEWERS,
+        }
     }
 }
 

@@ -4,6 +4,8 @@
 mod blueprint;
 pub mod entities;
 mod flight_logger;
+mod guarded_sink;
+mod relay;
 mod sink;
 mod vehicle_model;
 
@@ -13,4 +15,5 @@ pub use blueprint::send as send_blueprint;
 /// own).
 pub const SERVE_APPLICATION: &str = "quadzen serve";
 pub use flight_logger::{FlightLogger, color_for, log_scene, name_slot};
-pub use sink::{Sink, open};
+pub use guarded_sink::LinkState;
+pub use sink::{Sink, open, open_guarded};

@@ -1,13 +1,18 @@
 //! Where a recording goes: `--rerun spawn`, `--rerun connect[=URL]`, `--rerun save=PATH.rrd`.
 //! A viewer that cannot be reached is reported once and the flight runs on without viewing.
+//! Viewers named over the network go through [`open_guarded`], which never waits on them.
 
-use std::net::{TcpStream, ToSocketAddrs};
+use std::net::{SocketAddr, TcpStream, ToSocketAddrs};
 use std::path::PathBuf;
 use std::str::FromStr;
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Result, anyhow};
 use tracing::warn;
+
+use super::guarded_sink::{self, GuardedSink, LinkState};
+use super::relay;
 
 /// The viewer's default gRPC proxy.
 pub const DEFAULT_URL: &str = "rerun+http://127.0.0.1:9876/proxy";
@@ -78,15 +83,70 @@ pub fn open(
     }
 }
 
-/// Whether something listens at the host and port of a `rerun+http://HOST:PORT/...` URL.
-fn reachable(url: &str) -> bool {
+/// Longest a viewer may take to accept a connection.
+const CONNECT_TIMEOUT: Duration = Duration::from_millis(500);
+
+/// The first address of the host and port of a `rerun+http://HOST:PORT/...` URL.
+fn address(url: &str) -> Option<SocketAddr> {
     let rest = url.split_once("://").map_or(url, |(_, r)| r);
     let host_port = rest.split('/').next().unwrap_or(rest);
-    host_port
-        .to_socket_addrs()
-        .ok()
-        .and_then(|mut addrs| addrs.next())
-        .is_some_and(|addr| TcpStream::connect_timeout(&addr, Duration::from_millis(500)).is_ok())
+    host_port.to_socket_addrs().ok().and_then(|mut addrs| addrs.next())
+}
+
+/// Whether something listens at the host and port of a `rerun+http://HOST:PORT/...` URL.
+fn reachable(url: &str) -> bool {
+    address(url).is_some_and(|addr| TcpStream::connect_timeout(&addr, CONNECT_TIMEOUT).is_ok())
+}
+
+/// Opens a recording stream to the viewer at `url` (a `connect=` sink asked for over the
+/// network) that never makes its caller wait on the viewer: see `guarded_sink.rs`. Its relay
+/// runs on `runtime`; `keep` is held until the link's last thread ends. `Ok(None)`: no viewer
+/// answers at `url` (logged).
+pub fn open_guarded(
+    url: &str,
+    application: &'static str,
+    recording_id: Option<&str>,
+    runtime: &tokio::runtime::Handle,
+    keep: Box<dyn Send>,
+) -> Result<Option<(rerun::RecordingStream, Arc<LinkState>)>> {
+    let rerun::external::re_uri::RedapUri::Proxy(_) = url.parse().map_err(|e| anyhow!("rerun viewer at {url}: {e}"))?
+    else {
+        anyhow::bail!("rerun viewer at {url}: not a proxy URL (expected rerun+http://HOST:PORT/proxy)");
+    };
+    let state = guarded_sink::new_state(url);
+    let relayed = address(url).ok_or_else(|| "no address".to_string()).and_then(|viewer| {
+        let on_end = {
+            let state = state.clone();
+            move |why: String| {
+                if why != "closed" {
+                    state.fail(format!("its connection ended: {why}"));
+                }
+            }
+        };
+        relay::start(viewer, CONNECT_TIMEOUT, guarded_sink::switch(&state), runtime, on_end).map_err(|e| e.to_string())
+    });
+    let local = match relayed {
+        Ok(local) => local,
+        Err(e) => {
+            warn!("no rerun viewer answers at {url} ({e}); flying without viewing");
+            return Ok(None);
+        }
+    };
+    let relay_uri =
+        format!("rerun+http://{local}/proxy").parse().map_err(|e| anyhow!("the relay's own URL for {url}: {e}"))?;
+    let sink = GuardedSink::start(relay_uri, state.clone(), keep)
+        .map_err(|e| anyhow!("starting the thread of the viewer at {url}: {e}"))?;
+    let mut builder = rerun::RecordingStreamBuilder::new(application);
+    if let Some(id) = recording_id {
+        builder = builder.recording_id(id);
+    }
+    let (enabled, store_info, properties, batcher_config, hooks, _blueprint) = builder.into_args();
+    if !enabled {
+        return Ok(None);
+    }
+    let rec = rerun::RecordingStream::new(store_info, properties, batcher_config, hooks, Box::new(sink))
+        .map_err(|e| anyhow!("rerun viewer at {url}: {e}"))?;
+    Ok(Some((rec, state)))
 }
 
 #[cfg(test)]
