@@ -274,3 +274,17 @@ fn rotor_speed_drag_on_an_ideal_plant_is_refused() {
     let constant = text.replace("actuation = \"ideal\"", "actuation = \"ideal\"\ndrag_model = \"constant\"");
     Scenario::from_toml(&constant, "ok.toml").expect("constant drag flies an ideal plant");
 }
+
+#[test]
+fn a_name_with_control_or_bidi_characters_is_refused_naming_the_character() {
+    for (name, what) in [
+        ("a\\u0000b", "U+0000 (NUL)"),
+        ("a\\nb", "U+000A (newline)"),
+        ("a\\u001b[2J", "U+001B (escape)"),
+        ("ab\\u202Ec", "U+202E"),
+    ] {
+        let msg = error_of(&GOOD.replace(r#"name = "t""#, &format!(r#"name = "{name}""#)));
+        assert_mentions(&msg, &["bad.toml", "key `name`", what]);
+        assert!(!msg.chars().any(|c| c.is_control() || c == '\u{202e}'), "the error echoes it raw: {msg:?}");
+    }
+}

@@ -230,14 +230,17 @@ impl Server {
                 Some((name, text)) => (text.to_string(), format!("built-in scenario `{name}`")),
                 None => {
                     let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
-                    return Err(ErrorReply::new(
-                        ErrorCode::BadScenario,
-                        format!(
-                            "unknown scenario `{}`; built-in: {}",
-                            truncate(req.scenario.clone(), QUOTE_BYTES),
+                    let quoted = truncate(req.scenario.clone(), QUOTE_BYTES);
+                    // Quoted escaped when it holds what would rewrite a log line or a terminal.
+                    let message = match quadzen_sim::scenario::first_unprintable(&req.scenario) {
+                        Some((i, what)) => format!(
+                            "scenario name {quoted:?}: character {i} is {what}; names hold no control or \
+                             bidirectional characters; built-in: {}",
                             names.join(", ")
                         ),
-                    ));
+                        None => format!("unknown scenario `{quoted}`; built-in: {}", names.join(", ")),
+                    };
+                    return Err(ErrorReply::new(ErrorCode::BadScenario, message));
                 }
             }
         };

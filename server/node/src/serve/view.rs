@@ -81,10 +81,15 @@ pub fn check_names(view_run: &str, recording_id: &str) -> Result<(), String> {
     if view_run == "reference" {
         return Err("view_run \"reference\": reserved for the reference path; choose another name".into());
     }
-    if recording_id.len() > MAX_RECORDING_ID || recording_id.chars().any(char::is_control) {
+    if recording_id.len() > MAX_RECORDING_ID {
         return Err(format!(
             "recording_id: expected at most {MAX_RECORDING_ID} bytes without control characters (or empty for a fresh id), got {} bytes",
             recording_id.len()
+        ));
+    }
+    if let Some((i, what)) = quadzen_sim::scenario::first_unprintable(recording_id) {
+        return Err(format!(
+            "recording_id: character {i} is {what}; expected no control or bidirectional characters (or empty for a fresh id)"
         ));
     }
     Ok(())
@@ -217,7 +222,7 @@ mod tests {
     #[test]
     fn recording_id_is_short_and_printable() {
         assert_eq!(check_names("", "0f8e2c1a-7d44-4c8e-9b0b-3b1d2c4e5f60"), Ok(()));
-        for bad in ["a\nb".to_string(), "x".repeat(257)] {
+        for bad in ["a\nb".to_string(), "x".repeat(257), "ab\u{202e}c".to_string()] {
             let err = check_names("", &bad).expect_err("refused");
             assert!(err.starts_with("recording_id"), "{err}");
         }

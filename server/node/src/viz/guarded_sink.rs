@@ -12,12 +12,12 @@ use std::time::Duration;
 
 use rerun::SizeBytes as _;
 use rerun::log::{ChunkBatcherConfig, LogMsg};
-use rerun::sink::{GrpcSink, LogSink, SinkFlushError};
+use rerun::sink::{GrpcSink, GrpcSinkConnectionState, LogSink, SinkFlushError};
 
 use super::relay::{self, Switch};
 
 /// Messages the queue holds.
-const QUEUE_MESSAGES: usize = 256;
+const QUEUE_MESSAGES: usize = 1024;
 /// Bytes the queue holds; a viewer further behind is dropped.
 pub const QUEUE_BYTES: usize = 16 << 20;
 /// Longest a flush waits for the viewer.
@@ -98,6 +98,12 @@ impl GuardedSink {
 /// its deadline cuts the relay, and rerun's client returns once its connection is closed.
 fn forward(inner: GrpcSink, rx: &Receiver<Cmd>, state: &LinkState) {
     let switch = state.switch.clone();
+    // Until it connects, rerun's client reads nothing from its queue, and a send into a full
+    // one would wait for good: cutting the relay cannot end that. Connected, it only ever
+    // disconnects, and then its sends return.
+    if !connected(&inner) {
+        state.fail(format!("its gRPC connection did not open within {} s", FLUSH_DEADLINE.as_secs()));
+    }
     while let Ok(cmd) = rx.recv() {
         match cmd {
             Cmd::Msg(msg, bytes) => {
@@ -131,6 +137,20 @@ fn forward(inner: GrpcSink, rx: &Receiver<Cmd>, state: &LinkState) {
     }
     drop(inner);
     switch.cut();
+}
+
+/// Waits up to [`FLUSH_DEADLINE`] for rerun's client to connect (to the relay, which has
+/// connected to the viewer already).
+fn connected(inner: &GrpcSink) -> bool {
+    let start = std::time::Instant::now();
+    loop {
+        match inner.status() {
+            GrpcSinkConnectionState::Connected => return true,
+            GrpcSinkConnectionState::Disconnected(_) => return false,
+            GrpcSinkConnectionState::Connecting { .. } if start.elapsed() > FLUSH_DEADLINE => return false,
+            GrpcSinkConnectionState::Connecting { .. } => std::thread::sleep(Duration::from_millis(2)),
+        }
+    }
 }
 
 impl LogSink for GuardedSink {

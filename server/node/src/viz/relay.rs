@@ -10,7 +10,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 use tokio::sync::Notify;
 
@@ -122,7 +122,7 @@ async fn run(listener: StdListener, upstream: StdStream, switch: &Switch) -> End
 }
 
 /// Copies `from` to `to` until `from` ends; each write has [`WRITE_DEADLINE`].
-async fn pump(from: &mut (impl AsyncReadExt + Unpin), to: &mut (impl AsyncWriteExt + Unpin)) -> Result<(), String> {
+async fn pump(from: &mut (impl AsyncRead + Unpin), to: &mut (impl AsyncWrite + Unpin)) -> Result<(), String> {
     let mut buf = vec![0u8; CHUNK_BYTES];
     loop {
         let n = from.read(&mut buf).await.map_err(|e| e.to_string())?;

@@ -162,6 +162,67 @@ mod tests {
         assert!(err.contains("save=PATH.rrd"), "{err}");
     }
 
+    /// A port that accepts every connection and never reads; the connections stay open.
+    fn hung_viewer() -> (String, Arc<std::sync::Mutex<Vec<TcpStream>>>) {
+        let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind");
+        let url = format!("rerun+http://{}/proxy", listener.local_addr().expect("addr"));
+        let held = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let keep = held.clone();
+        std::thread::spawn(move || {
+            for conn in listener.incoming().flatten() {
+                keep.lock().expect("lock").push(conn);
+            }
+        });
+        (url, held)
+    }
+
+    /// Tells when it is dropped: the link's last thread has ended.
+    struct Gone(std::sync::mpsc::Sender<()>);
+    impl Drop for Gone {
+        fn drop(&mut self) {
+            let _ = self.0.send(());
+        }
+    }
+
+    /// Logs `messages` of 240 kB each to a viewer that never reads, then drops the stream: neither
+    /// may wait on the viewer, and the link's thread must end on its own.
+    fn against_a_hung_viewer(messages: usize) {
+        let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().expect("runtime");
+        let (url, held) = hung_viewer();
+        let (gone_tx, gone_rx) = std::sync::mpsc::channel();
+        let (rec, link) = open_guarded(&url, "quadzen-test", None, rt.handle(), Box::new(Gone(gone_tx)))
+            .expect("opens")
+            .expect("the port accepts");
+        let start = std::time::Instant::now();
+        for i in 0..messages {
+            // Varied values, so that compression leaves them about their size.
+            let points = (0..20_000_u32).map(|k| {
+                let x = (k.wrapping_mul(2_654_435_761) ^ i as u32) as f32;
+                [x, -x, x * 0.5]
+            });
+            rec.log(format!("points/{i}"), &rerun::Points3D::new(points)).expect("logged");
+        }
+        drop(rec);
+        let returned = start.elapsed();
+        assert!(returned < Duration::from_secs(4), "logging and dropping took {returned:?}");
+        gone_rx.recv_timeout(Duration::from_secs(15)).expect("the link's thread ended");
+        assert!(link.failure().is_some(), "the viewer was dropped");
+        assert!(!held.lock().expect("lock").is_empty(), "it really connected");
+    }
+
+    #[test]
+    fn a_viewer_that_never_reads_is_dropped_when_it_falls_behind() {
+        // 48 MB: the queue's byte bound trips long before.
+        against_a_hung_viewer(200);
+    }
+
+    #[test]
+    fn a_viewer_that_never_reads_is_dropped_at_the_flush_deadline() {
+        // 2.4 MB, inside the queue's bounds, but beyond the stream's window: the last flush
+        // cannot finish.
+        against_a_hung_viewer(10);
+    }
+
     #[test]
     fn an_unreachable_viewer_is_reported_not_fatal() {
         let sink = Sink::Connect("rerun+http://127.0.0.1:9/proxy".into());

@@ -12,11 +12,13 @@ pub mod bounds;
 mod cost;
 mod env_spec;
 mod error;
+mod printable;
 mod schema;
 
 pub use cost::ScenarioCost;
 pub use env_spec::{ActionMode, AttitudeRepr, CtbrLimits, EnvSpec, Randomize, ResidualBounds, RewardWeights};
 pub use error::ScenarioError;
+pub use printable::first_unprintable;
 pub use schema::{ControllerSpec, ControllerVariant, EpisodeSpec, PlantPreset, PlantSpec, ScenarioFile};
 
 pub(crate) use error::{Invalid, number, rounded};

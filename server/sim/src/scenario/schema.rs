@@ -59,6 +59,7 @@ impl ScenarioFile {
     /// Checks the lengths of the string keys, which are echoed in replies and logs.
     pub(crate) fn validate_text(&self) -> Result<(), Invalid> {
         b::NAME.check_len(self.name.len())?;
+        super::printable::check_name(&self.name).map_err(|(value, allowed)| Invalid::new("name", value, allowed))?;
         b::DESCRIPTION.check_len(self.description.len())
     }
 }
