@@ -23,9 +23,16 @@ speed = 4.0
 
 @pytest.mark.parametrize(
     ("name", "what"),
-    [("a\\u0000b", "U+0000 (NUL)"), ("a\\nb", "U+000A (newline)"), ("a\\u001b[2J", "U+001B (escape)"), ("x\\u202Ey", "U+202E")],
+    [
+        ("a\\u0000b", "U+0000 (NUL)"),
+        ("a\\nb", "U+000A (newline)"),
+        ("a\\u001b[2J", "U+001B (escape)"),
+        ("x\\u202Ey", "U+202E"),
+    ],
 )
-def test_inline_scenario_names_with_unprintable_characters_are_refused(server: Server, name: str, what: str) -> None:
+def test_inline_scenario_names_with_unprintable_characters_are_refused(
+    server: Server, name: str, what: str
+) -> None:
     conn = server.connect()
     try:
         with pytest.raises(quadzen.BadScenario) as caught:
