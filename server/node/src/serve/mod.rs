@@ -68,8 +68,8 @@ pub struct ServeArgs {
     pub viewer_allow: Vec<String>,
     /// Most live viewer streams (`connect=` and `save=`) over all handles; more get a `limit`
     /// error at `make`. Each holds a few threads until it has ended.
-    #[arg(long, default_value_t = DEFAULT_MAX_VIEWERS, value_parser = clap::value_parser!(u64).range(0..=4096).map(|n| n as usize))]
-    pub max_viewers: usize,
+    #[arg(long, default_value_t = DEFAULT_MAX_VIEWERS as u32, value_parser = clap::value_parser!(u32).range(0..=4096))]
+    pub max_viewers: u32,
     /// Stop once no client's liveliness token has been seen for this long, s (from the start
     /// when none ever connects). The Python client starts its shared embedded server so.
     #[arg(long, value_name = "SECS", value_parser = clap::value_parser!(u64).range(1..))]
@@ -121,7 +121,7 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         } else {
             args.viewer_allow.clone()
         },
-        max_viewers: args.max_viewers,
+        max_viewers: args.max_viewers as usize,
     };
     let server = Arc::new(Server::new(limits, viewers));
     let in_flight = Arc::new(Semaphore::new(args.max_in_flight as usize));
@@ -237,7 +237,12 @@ async fn serve(args: &ServeArgs) -> Result<()> {
         }
         None => shutdown_signal().await,
     }
-    info!(handles = server.registry.len(), clients = presence.len(), "shutting down");
+    info!(
+        handles = server.registry.len(),
+        clients = presence.len(),
+        viewers = server.viewer_slots.live(),
+        "shutting down"
+    );
     for t in tasks {
         t.abort();
     }
