@@ -184,9 +184,10 @@ mod tests {
         }
     }
 
-    /// Logs `messages` of 240 kB each to a viewer that never reads, then drops the stream: neither
-    /// may wait on the viewer, and the link's thread must end on its own.
-    fn against_a_hung_viewer(messages: usize) {
+    /// Logs `messages` of `points` points (12 bytes each) to a viewer that never reads, then
+    /// drops the stream: neither may wait on the viewer, and the link's thread must end on its
+    /// own.
+    fn against_a_hung_viewer(messages: usize, points: u32) {
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().expect("runtime");
         let (url, held) = hung_viewer();
         let (gone_tx, gone_rx) = std::sync::mpsc::channel();
@@ -196,7 +197,7 @@ mod tests {
         let start = std::time::Instant::now();
         for i in 0..messages {
             // Varied values, so that compression leaves them about their size.
-            let points = (0..20_000_u32).map(|k| {
+            let points = (0..points).map(|k| {
                 let x = (k.wrapping_mul(2_654_435_761) ^ i as u32) as f32;
                 [x, -x, x * 0.5]
             });
@@ -213,14 +214,21 @@ mod tests {
     #[test]
     fn a_viewer_that_never_reads_is_dropped_when_it_falls_behind() {
         // 48 MB: the queue's byte bound trips long before.
-        against_a_hung_viewer(200);
+        against_a_hung_viewer(200, 20_000);
     }
 
     #[test]
     fn a_viewer_that_never_reads_is_dropped_at_the_flush_deadline() {
         // 2.4 MB, inside the queue's bounds, but beyond the stream's window: the last flush
         // cannot finish.
-        against_a_hung_viewer(10);
+        against_a_hung_viewer(10, 20_000);
+    }
+
+    #[test]
+    fn a_viewer_that_never_reads_is_cut_when_a_write_stalls() {
+        // 7 MB in 300 messages, inside the queue's bounds: rerun's client fills its own queue
+        // of 100 and blocks in a send, which only the stall watch ends.
+        against_a_hung_viewer(300, 2_000);
     }
 
     #[test]
