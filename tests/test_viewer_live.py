@@ -188,7 +188,9 @@ def test_records_reach_a_live_viewer_while_the_env_flies(
 
 
 @pytest.mark.xfail(
-    strict=True,
+    # Not strict: since a viewer named over the network is fed by a thread of its own
+    # (viz/guarded_sink.rs), the last buffer sometimes goes out before the deadline (1 run in 5).
+    strict=False,
     reason="the server sends its logging buffer at a step or at close, not on a timer "
     "(server/node/src/viz/flight_logger.rs, FlightLogger::push): an env that stops stepping "
     "keeps its last steps from the viewer until it steps again",
