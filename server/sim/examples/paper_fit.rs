@@ -1,37 +1,30 @@
-//! The calibration of the paper preset (docs/plant.md#the-paper-preset): flies the circle rows
-//! of P Table I on `scenarios/paper_circle.toml` over a grid of its one fitted parameter, the
-//! thrust error, and prints the cost of each point and the best.
+//! The calibration of the paper preset (docs/plant.md#the-paper-preset): flies the six cells
+//! of P Table I on `scenarios/paper_circle.toml` and `paper_lemniscate.toml` and compares max,
+//! std and E_a of |E_p| with the paper's.
 //!
-//! `cargo run --release -p quadzen-sim --example paper_fit -- fit`: the fit.
-//! `cargo run --release -p quadzen-sim --example paper_fit -- latency`: the circle rows over
-//! a sweep of the command latency (not fitted; they hardly depend on it).
 //! `cargo run --release -p quadzen-sim --example paper_fit -- cells [KEY=VALUE ...]`: the six
-//! cells and the ramp windows of the paper preset, with `[plant]` keys overridden, e.g.
-//! `latency=0.03 thrust_error=0.0` (written into the files' `[plant]` table).
+//! cells (max, std, E_a, and the ratio of each to the paper's), the vertical and horizontal
+//! parts of the error, and the ramps' RMS |E_p| per 0.5 m/s of reference speed (P Figs. 6–7),
+//! with `[plant]` keys overridden, e.g. `latency=0.03 thrust_error=0.0` (written into the
+//! files' `[plant]` table).
+//! `cargo run --release -p quadzen-sim --example paper_fit -- fit [KEY=VALUE ...]`: the fit,
+//! a coordinate search over the fitted parameters on the circle row alone (its nine numbers).
 //!
-//! The cost is the sum over the three circle cells of (ln(E_a / E_a,paper))^2: relative errors,
-//! so that the 17.53 cm cell does not outweigh the 6.54 cm one.
+//! The cost is the sum over the circle's three cells and their three statistics of
+//! (ln(sim / paper))^2: relative errors, so that the 17.53 cm cell does not outweigh the
+//! 2.11 cm one.
 
 use std::path::PathBuf;
 
+use quadzen_sim::SpeedBins;
 use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::{ControllerVariant, Scenario};
+use rayon::prelude::*;
 
-/// P Table I, E_a in m: (no drag, circle-identified, lemniscate-identified).
-const CIRCLE: [f64; 3] = [0.1753, 0.0654, 0.0816];
-const LEMNISCATE: [f64; 3] = [0.1127, 0.0556, 0.0551];
-
-fn scenarios_dir() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
-}
-
-fn load(name: &str, overrides: &[String]) -> Result<Scenario, Box<dyn std::error::Error>> {
-    let path = scenarios_dir().join(format!("{name}.toml"));
-    let mut text = std::fs::read_to_string(&path)?;
-    let extra: String = overrides.iter().map(|o| format!("\n{}", o.replacen('=', " = ", 1))).collect();
-    text = text.replacen("preset = \"paper\"", &format!("preset = \"paper\"{extra}"), 1);
-    Ok(Scenario::from_toml(&text, &path.display().to_string())?)
-}
+/// P Table I, in m: per condition (no drag, circle-identified, lemniscate-identified),
+/// (max |E_p|, std |E_p|, E_a).
+const CIRCLE: [[f64; 3]; 3] = [[0.2108, 0.0211, 0.1753], [0.1454, 0.0263, 0.0654], [0.1239, 0.0253, 0.0816]];
+const LEMNISCATE: [[f64; 3]; 3] = [[0.1679, 0.0319, 0.1127], [0.1025, 0.0230, 0.0556], [0.1002, 0.0223, 0.0551]];
 
 const CONDITIONS: [(ControllerVariant, DragCoefficients); 3] = [
     (ControllerVariant::NoDrag, DragCoefficients::NONE),
@@ -39,85 +32,167 @@ const CONDITIONS: [(ControllerVariant, DragCoefficients); 3] = [
     (ControllerVariant::DragAware, DragCoefficients::LEMNISCATE_ID),
 ];
 
-/// E_a (m) of the three conditions on `name`; infinite for a crash.
-fn cells(name: &str, overrides: &[String]) -> Result<[f64; 3], Box<dyn std::error::Error>> {
-    let base = load(name, overrides)?;
-    let mut out = [0.0; 3];
-    for (cell, (variant, drag)) in out.iter_mut().zip(CONDITIONS) {
-        let mut s = base.clone();
-        s.set_controller(variant, Some(drag));
-        let r = quadzen_sim::fly(&s, |_, _| {});
-        *cell = if r.crash.is_some() { f64::INFINITY } else { r.tracking.rmse };
+/// The fitted parameters: `[plant]` key, first value, step of the coordinate search, bounds.
+const FITTED: [(&str, f64, f64, f64, f64); 0] = [];
+
+fn scenarios_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+}
+
+fn load(name: &str, overrides: &[String]) -> Result<Scenario, Box<dyn std::error::Error>> {
+    let path = scenarios_dir().join(format!("{name}.toml"));
+    let text = std::fs::read_to_string(&path)?;
+    let extra: String = overrides.iter().map(|o| format!("\n{}", o.replacen('=', " = ", 1))).collect();
+    let text = text.replacen("preset = \"paper\"", &format!("preset = \"paper\"{extra}"), 1);
+    Ok(Scenario::from_toml(&text, &path.display().to_string())?)
+}
+
+/// One cell's statistics, m: max, std and RMS of |E_p|, and the RMS of its vertical and
+/// horizontal parts; all infinite for a crash.
+#[derive(Debug, Clone, Copy)]
+struct Cell {
+    stats: [f64; 3],
+    rms_z: f64,
+    rms_xy: f64,
+}
+
+fn fly_cell(s: &Scenario) -> Cell {
+    let (mut zz, mut xy, mut n) = (0.0, 0.0, 0usize);
+    let r = quadzen_sim::fly(s, |rec, measured| {
+        if measured {
+            let e = rec.p - rec.p_ref;
+            zz += e.z * e.z;
+            xy += e.x * e.x + e.y * e.y;
+            n += 1;
+        }
+    });
+    if r.crash.is_some() {
+        return Cell { stats: [f64::INFINITY; 3], rms_z: f64::INFINITY, rms_xy: f64::INFINITY };
     }
-    Ok(out)
+    let t = r.tracking;
+    let n = n.max(1) as f64;
+    Cell { stats: [t.max, t.std, t.rmse], rms_z: (zz / n).sqrt(), rms_xy: (xy / n).sqrt() }
 }
 
-fn cost(e: &[f64; 3], paper: &[f64; 3]) -> f64 {
-    e.iter().zip(paper).map(|(e, p)| (e / p).ln().powi(2)).sum()
+/// The three conditions on `name`.
+fn row(name: &str, overrides: &[String]) -> Result<[Cell; 3], Box<dyn std::error::Error>> {
+    let base = load(name, overrides)?;
+    let cells: Vec<Cell> = CONDITIONS
+        .par_iter()
+        .map(|(variant, drag)| {
+            let mut s = base.clone();
+            s.set_controller(*variant, Some(*drag));
+            fly_cell(&s)
+        })
+        .collect();
+    Ok([cells[0], cells[1], cells[2]])
 }
 
-fn cm(e: &[f64]) -> String {
-    e.iter().map(|x| format!("{:6.2}", 100.0 * x)).collect::<Vec<_>>().join(" ")
+fn cost(row: &[Cell; 3], paper: &[[f64; 3]; 3]) -> f64 {
+    row.iter().zip(paper).flat_map(|(c, p)| c.stats.iter().zip(p).map(|(e, p)| (e / p).ln().powi(2))).sum()
 }
 
-/// RMS |E_p| per 0.5 m/s of the ramp's maximum speed (3 s windows of the 30 s ramp), m.
+fn print_row(name: &str, row: &[Cell; 3], paper: &[[f64; 3]; 3]) {
+    let labels = ["no-drag", "circle-id", "lemniscate-id"];
+    for ((c, p), label) in row.iter().zip(paper).zip(labels) {
+        let r: Vec<String> = c.stats.iter().zip(p).map(|(e, p)| format!("{:5.2}", e / p)).collect();
+        println!(
+            "{name:<11} {label:<14} max {:6.2} std {:5.2} E_a {:6.2} cm   paper {:6.2} {:5.2} {:6.2}   ratio {}   rms z {:5.2} xy {:5.2}",
+            100.0 * c.stats[0],
+            100.0 * c.stats[1],
+            100.0 * c.stats[2],
+            100.0 * p[0],
+            100.0 * p[1],
+            100.0 * p[2],
+            r.join(" "),
+            100.0 * c.rms_z,
+            100.0 * c.rms_xy,
+        );
+    }
+}
+
+/// RMS |E_p| per 0.5 m/s of reference speed, as `quadzen eval` bins it, m.
 fn ramp(name: &str, overrides: &[String], k: usize) -> Result<Vec<f64>, Box<dyn std::error::Error>> {
     let mut s = load(name, overrides)?;
     let (variant, drag) = CONDITIONS[k];
     s.set_controller(variant, Some(drag));
-    let (mut sum, mut n) = (vec![0.0; 10], vec![0usize; 10]);
+    let mut bins = SpeedBins::default();
     quadzen_sim::fly(&s, |rec, measured| {
-        let i = ((rec.t / 3.0) as usize).min(9);
         if measured {
-            sum[i] += rec.e_p * rec.e_p;
-            n[i] += 1;
+            bins.push(rec.v_ref.norm(), rec.e_p);
         }
     });
-    Ok(sum.iter().zip(&n).map(|(s, &k)| (s / k.max(1) as f64).sqrt()).collect())
+    Ok((0..bins.len()).map(|i| bins.rms(i).unwrap_or(f64::NAN)).collect())
+}
+
+fn with(overrides: &[String], key: &str, value: f64) -> Vec<String> {
+    let mut o: Vec<String> = overrides.iter().filter(|o| !o.starts_with(&format!("{key}="))).cloned().collect();
+    o.push(format!("{key}={value}"));
+    o
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
         Some("fit") => {
-            // The one fitted parameter: the thrust error, on a grid of 0.25 % over +-6 %.
-            let mut best = (f64::INFINITY, 0.0);
-            for ei in -24..=24 {
-                let error = 0.0025 * ei as f64;
-                let e = cells("paper_circle", &[format!("thrust_error={error}")])?;
-                let c = cost(&e, &CIRCLE);
-                println!("thrust_error {error:+.4}: circle {} cost {c:.4}", cm(&e));
-                if c < best.0 {
-                    best = (c, error);
+            // Coordinate search: each parameter in turn moves by its step while that lowers
+            // the cost, the steps halve when no move helps, three rounds of halving.
+            let mut o: Vec<String> = args[1..].to_vec();
+            let mut x: Vec<f64> = FITTED.iter().map(|f| f.1).collect();
+            let mut steps: Vec<f64> = FITTED.iter().map(|f| f.2).collect();
+            for (f, v) in FITTED.iter().zip(&x) {
+                o = with(&o, f.0, *v);
+            }
+            let mut best = cost(&row("paper_circle", &o)?, &CIRCLE);
+            println!("start {o:?} cost {best:.4}");
+            for _ in 0..4 {
+                let mut moved = true;
+                while moved {
+                    moved = false;
+                    for (i, f) in FITTED.iter().enumerate() {
+                        for dir in [1.0, -1.0] {
+                            loop {
+                                let trial = (x[i] + dir * steps[i]).clamp(f.3, f.4);
+                                if trial == x[i] {
+                                    break;
+                                }
+                                let ot = with(&o, f.0, trial);
+                                let c = cost(&row("paper_circle", &ot)?, &CIRCLE);
+                                println!("  {}={trial:.5}: cost {c:.4}", f.0);
+                                if c < best {
+                                    (best, x[i], o, moved) = (c, trial, ot, true);
+                                } else {
+                                    break;
+                                }
+                            }
+                        }
+                    }
                 }
+                steps.iter_mut().for_each(|s| *s *= 0.5);
+                println!("round: {o:?} cost {best:.4}");
             }
-            println!("best: thrust_error {:+.4} cost {:.4}", best.1, best.0);
-        }
-        Some("latency") => {
-            // Not fitted: how little the circle rows say about the true latency.
-            for li in 0..=8 {
-                let latency = 0.005 * li as f64;
-                let e = cells("paper_circle", &[format!("latency={latency}")])?;
-                println!("latency {latency:.3}: circle {} cost {:.4}", cm(&e), cost(&e, &CIRCLE));
-            }
+            println!("best: {o:?} cost {best:.4}");
+            print_row("circle", &row("paper_circle", &o)?, &CIRCLE);
         }
         Some("cells") => {
-            let o = &args[1..];
-            let c = cells("paper_circle", o)?;
-            let l = cells("paper_lemniscate", o)?;
-            println!("circle     {}   paper {}   ratio {}", cm(&c), cm(&CIRCLE), ratios(&c, &CIRCLE));
-            println!("lemniscate {}   paper {}   ratio {}", cm(&l), cm(&LEMNISCATE), ratios(&l, &LEMNISCATE));
-            for name in ["paper_circle_ramp", "paper_lemniscate_ramp"] {
-                for k in 0..3 {
-                    println!("{name} cond {k}: {}", cm(&ramp(name, o, k)?));
+            let o: Vec<String> = args[1..].iter().filter(|a| !a.starts_with("--")).cloned().collect();
+            let o = &o;
+            let c = row("paper_circle", o)?;
+            let l = row("paper_lemniscate", o)?;
+            print_row("circle", &c, &CIRCLE);
+            print_row("lemniscate", &l, &LEMNISCATE);
+            println!("cost circle {:.4} lemniscate {:.4}", cost(&c, &CIRCLE), cost(&l, &LEMNISCATE));
+            if !args.iter().any(|x| x == "--no-ramps") {
+                for name in ["paper_circle_ramp", "paper_lemniscate_ramp"] {
+                    for k in 0..2 {
+                        let bins = ramp(name, o, k)?;
+                        let cm: Vec<String> = bins.iter().map(|x| format!("{:5.2}", 100.0 * x)).collect();
+                        println!("{name} {}: {}", ["no-drag", "circle-id"][k], cm.join(" "));
+                    }
                 }
             }
         }
-        _ => return Err("usage: paper_fit fit | latency | cells [KEY=VALUE ...]".into()),
+        _ => return Err("usage: paper_fit fit [KEY=VALUE ...] | cells [KEY=VALUE ...] [--no-ramps]".into()),
     }
     Ok(())
-}
-
-fn ratios(e: &[f64; 3], paper: &[f64; 3]) -> String {
-    e.iter().zip(paper).map(|(e, p)| format!("{:5.2}", e / p)).collect::<Vec<_>>().join(" ")
 }

@@ -14,6 +14,7 @@ mod pair;
 mod params;
 mod rate_loop;
 mod rigid_body;
+mod rotor_gains;
 mod sampled_estimate;
 mod state;
 mod wind;
@@ -271,7 +272,8 @@ impl Plant {
     fn rotor_stages(&mut self, cmd: &RateCommand, dt: f64) -> [RotorForces; 3] {
         let tau = self.rate_loop.torque(cmd, &self.state.w, &self.inertia, dt);
         self.rotor_cmd = self.mixer.mix(self.mixer_thrust(cmd), &tau);
-        let f_cmd = self.rotor_cmd.map(|f| f * self.thrust_gain());
+        let gains = rotor_gains::rotor_gains(&self.params, self.thrust_gain(), self.t);
+        let f_cmd: [f64; 4] = std::array::from_fn(|i| self.rotor_cmd[i] * gains[i]);
         let decay = self.motors.lag().then(|| self.motors.decay(dt));
         let (model, now) = (&self.rotor_model, &self.forces_now);
         let forces = motors::stages(

@@ -9,7 +9,7 @@ use crate::plant::mixer::MixerPair;
 use crate::plant::motors::{self, RotorModel};
 use crate::plant::rate_loop::RateLoop;
 use crate::plant::rigid_body::{self, Body, Inputs, Stage};
-use crate::plant::{Actuation, Plant, physics_steps};
+use crate::plant::{Actuation, Plant, physics_steps, rotor_gains};
 
 impl Plant {
     /// `a.advance(duration)` then `b.advance(duration)`, bit for bit, with both plants stepped
@@ -74,6 +74,8 @@ impl Plant {
             && other.params.actuation == Actuation::Rotors
             && self.params.rate_loop.rate_hz == other.params.rate_loop.rate_hz
             && self.torque_ab().is_some() == other.torque_ab().is_some()
+            && !rotor_gains::varying(&self.params)
+            && !rotor_gains::varying(&other.params)
     }
 }
 

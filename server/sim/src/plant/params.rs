@@ -180,6 +180,13 @@ pub struct PlantParams {
     /// the thrust commands for the battery voltage). 0.02: 2 % more thrust. Only with
     /// `Actuation::Rotors`.
     pub thrust_error: f64,
+    /// Effect (j), battery sag: the thrust error's drift, 1/s; the rotors give
+    /// (1 + thrust_error + thrust_error_rate t) times what the mixer asks for at time t
+    /// (`plant/rotor_gains.rs`). Only with `Actuation::Rotors`.
+    pub thrust_error_rate: f64,
+    /// Effect (k), rotor spread: each rotor's own relative thrust error, in `Mixer`'s rotor
+    /// order (front-left, rear-left, rear-right, front-right). Only with `Actuation::Rotors`.
+    pub rotor_thrust_spread: [f64; 4],
 }
 
 impl PlantParams {
@@ -202,6 +209,8 @@ impl PlantParams {
             wind: WindParams::default(),
             estimate: EstimateParams::default(),
             thrust_error: 0.0,
+            thrust_error_rate: 0.0,
+            rotor_thrust_spread: [0.0; 4],
         }
     }
 
@@ -273,11 +282,20 @@ impl PlantParams {
         self.wind.validate()?;
         self.estimate.validate()?;
         b::THRUST_ERROR.check(self.thrust_error)?;
+        b::THRUST_ERROR_RATE.check(self.thrust_error_rate)?;
+        b::ROTOR_THRUST_SPREAD.check_each(&self.rotor_thrust_spread)?;
         if self.actuation == Actuation::Ideal && (self.motor_lag || self.gyroscopic || self.thrust_error != 0.0) {
             return Err(Invalid::new(
                 "plant.actuation",
                 "ideal",
                 "`rotors` when plant.motor_lag or plant.gyroscopic is true or plant.thrust_error is not 0",
+            ));
+        }
+        if self.actuation == Actuation::Ideal && crate::plant::rotor_gains::varying(self) {
+            return Err(Invalid::new(
+                "plant.actuation",
+                "ideal",
+                "`rotors` when plant.thrust_error_rate or plant.rotor_thrust_spread is not 0 (the ideal plant has no rotors)",
             ));
         }
         // Rotor speeds exist only with per-rotor actuation: rotor-speed drag on an ideal plant

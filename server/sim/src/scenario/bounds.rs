@@ -187,6 +187,10 @@ pub(crate) const NOISE_RATE: Bound = Bound::closed("plant.noise.rate", "a standa
 pub(crate) const ESTIMATE_RATE_HZ: Bound = Bound::closed("plant.estimate.rate_hz", "a rate", "Hz", 0.0, 20_000.0);
 pub(crate) const ESTIMATE_DELAY: Bound = Bound::closed("plant.estimate.delay", "a delay", "s", 0.0, 1.0);
 pub(crate) const THRUST_ERROR: Bound = Bound::closed("plant.thrust_error", "a relative error", "", -0.5, 0.5);
+pub(crate) const THRUST_ERROR_RATE: Bound =
+    Bound::closed("plant.thrust_error_rate", "a drift of the relative thrust error", "1/s", -0.01, 0.01);
+pub(crate) const ROTOR_THRUST_SPREAD: Bound =
+    Bound::closed("plant.rotor_thrust_spread", "a relative error", "", -0.5, 0.5);
 pub(crate) const WIND_MEAN: Bound = Bound::closed("plant.wind.mean", "a velocity", "m/s", -50.0, 50.0);
 pub(crate) const WIND_GUST_STD: Bound = Bound::closed("plant.wind.gust_std", "a standard deviation", "m/s", 0.0, 20.0);
 pub(crate) const WIND_GUST_TIME_CONSTANT: Bound =
@@ -316,6 +320,8 @@ pub const BOUNDS: &[Bound] = &[
     ESTIMATE_RATE_HZ,
     ESTIMATE_DELAY,
     THRUST_ERROR,
+    THRUST_ERROR_RATE,
+    ROTOR_THRUST_SPREAD,
     WIND_MEAN,
     WIND_GUST_STD,
     WIND_GUST_TIME_CONSTANT,

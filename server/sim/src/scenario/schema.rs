@@ -125,6 +125,10 @@ pub struct PlantSpec {
     pub estimate: Option<EstimateParams>,
     /// Relative error of the rotors' thrust.
     pub thrust_error: Option<f64>,
+    /// Drift of the thrust error (battery sag), 1/s.
+    pub thrust_error_rate: Option<f64>,
+    /// Each rotor's own relative thrust error.
+    pub rotor_thrust_spread: Option<[f64; 4]>,
 }
 
 impl PlantSpec {
@@ -175,6 +179,12 @@ impl PlantSpec {
         }
         if let Some(x) = self.thrust_error {
             p.thrust_error = x;
+        }
+        if let Some(x) = self.thrust_error_rate {
+            p.thrust_error_rate = x;
+        }
+        if let Some(x) = self.rotor_thrust_spread {
+            p.rotor_thrust_spread = x;
         }
         p.validate()?;
         Ok(p)
