@@ -11,8 +11,9 @@
 //! a coordinate search over the fitted parameters on the circle row alone (its nine numbers).
 //!
 //! The cost is the sum over the circle's three cells and their three statistics of
-//! (ln(sim / paper))^2: relative errors, so that the 17.53 cm cell does not outweigh the
-//! 2.11 cm one.
+//! l^2 + 20 max(0, l - ln 1.2)^2, l = |ln(sim / paper)|: relative errors, so that the 17.53 cm
+//! cell does not outweigh the 2.11 cm one, with a steep wall beyond 20 % so that no number is
+//! traded out of the window for the others.
 
 use std::path::PathBuf;
 
@@ -32,8 +33,28 @@ const CONDITIONS: [(ControllerVariant, DragCoefficients); 3] = [
     (ControllerVariant::DragAware, DragCoefficients::LEMNISCATE_ID),
 ];
 
-/// The fitted parameters: `[plant]` key, first value, step of the coordinate search, bounds.
-const FITTED: [(&str, f64, f64, f64, f64); 0] = [];
+/// The fitted parameters: name, first value, step of the coordinate search, bounds. A name
+/// is a `[plant]` key, or one of `override_line`'s shorthands.
+const FITTED: [(&str, f64, f64, f64, f64); 6] = [
+    ("latency", 0.04, 0.005, 0.0245, 0.06),
+    ("thrust_error", 0.03, 0.01, -0.05, 0.05),
+    ("thrust_error_rate", -0.001, 0.0002, -0.001, 0.001),
+    ("spread", 0.02, 0.005, 0.0, 0.05),
+    ("gust", 0.25, 0.05, 0.0, 1.0),
+    ("gust_time", 1.0, 0.25, 0.1, 5.0),
+];
+
+/// The `[plant]` line of a fitted parameter: `spread` s is `rotor_thrust_spread` (s, s, -s, -s)
+/// (the left rotors stronger than the right ones), `gust` g is horizontal gusts of g m/s with
+/// a correlation time of 1 s; anything else is the key itself.
+fn override_line(key: &str, value: f64) -> String {
+    match key {
+        "spread" => format!("rotor_thrust_spread=[{value},{value},{},{}]", -value, -value),
+        "gust" => format!("wind={{gust_std=[{value},{value},0.0],gust_time_constant=GUST_TIME}}"),
+        "gust_time" => format!("gust_time={value}"),
+        _ => format!("{key}={value}"),
+    }
+}
 
 fn scenarios_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
@@ -44,6 +65,10 @@ fn load(name: &str, overrides: &[String]) -> Result<Scenario, Box<dyn std::error
     let text = std::fs::read_to_string(&path)?;
     let extra: String = overrides.iter().map(|o| format!("\n{}", o.replacen('=', " = ", 1))).collect();
     let text = text.replacen("preset = \"paper\"", &format!("preset = \"paper\"{extra}"), 1);
+    // `gust_time` is no line of its own but the time constant of `gust`'s.
+    let gust_time = overrides.iter().find_map(|o| o.strip_prefix("gust_time=")).unwrap_or("1.0");
+    let text: String =
+        text.lines().filter(|l| !l.starts_with("gust_time")).collect::<Vec<_>>().join("\n").replace("GUST_TIME", gust_time);
     Ok(Scenario::from_toml(&text, &path.display().to_string())?)
 }
 
@@ -88,8 +113,17 @@ fn row(name: &str, overrides: &[String]) -> Result<[Cell; 3], Box<dyn std::error
     Ok([cells[0], cells[1], cells[2]])
 }
 
+/// Relative excess beyond which `cost` adds a steep penalty: a margin inside the issue's
+/// +-30 % window, so that the fit does not trade one number out of the window for others.
+const WINDOW: f64 = 0.2;
+
 fn cost(row: &[Cell; 3], paper: &[[f64; 3]; 3]) -> f64 {
-    row.iter().zip(paper).flat_map(|(c, p)| c.stats.iter().zip(p).map(|(e, p)| (e / p).ln().powi(2))).sum()
+    let edge = (1.0 + WINDOW).ln();
+    row.iter()
+        .zip(paper)
+        .flat_map(|(c, p)| c.stats.iter().zip(p).map(|(e, p)| (e / p).ln().abs()))
+        .map(|l| l * l + 20.0 * (l - edge).max(0.0).powi(2))
+        .sum()
 }
 
 fn print_row(name: &str, row: &[Cell; 3], paper: &[[f64; 3]; 3]) {
@@ -126,8 +160,10 @@ fn ramp(name: &str, overrides: &[String], k: usize) -> Result<Vec<f64>, Box<dyn 
 }
 
 fn with(overrides: &[String], key: &str, value: f64) -> Vec<String> {
-    let mut o: Vec<String> = overrides.iter().filter(|o| !o.starts_with(&format!("{key}="))).cloned().collect();
-    o.push(format!("{key}={value}"));
+    let line = override_line(key, value);
+    let prefix = format!("{}=", line.split('=').next().unwrap_or(key));
+    let mut o: Vec<String> = overrides.iter().filter(|o| !o.starts_with(&prefix)).cloned().collect();
+    o.push(line);
     o
 }
 

@@ -78,6 +78,11 @@ impl SpeedBins {
         self.n.is_empty()
     }
 
+    /// Number of samples in bin `i`.
+    pub fn samples(&self, i: usize) -> u64 {
+        self.n.get(i).copied().unwrap_or(0)
+    }
+
     /// RMS |E_p| in bin `i` (speeds in [i, i + 1) x [`SPEED_BIN_WIDTH`]), m, or None when empty.
     pub fn rms(&self, i: usize) -> Option<f64> {
         (self.n.get(i).copied().unwrap_or(0) > 0).then(|| (self.sum_sq[i] / self.n[i] as f64).sqrt())

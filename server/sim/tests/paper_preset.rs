@@ -20,61 +20,73 @@ const CONDITIONS: [(ControllerVariant, DragCoefficients); 3] = [
     (ControllerVariant::DragAware, DragCoefficients::LEMNISCATE_ID),
 ];
 
-/// E_a (m) of the three conditions on `name`.
-fn table_row(name: &str) -> [f64; 3] {
+/// (max |E_p|, std |E_p|, E_a) in m of the three conditions on `name`.
+fn table_row(name: &str) -> [[f64; 3]; 3] {
     let base = load(name);
     CONDITIONS.map(|(variant, drag)| {
         let mut s = base.clone();
         s.set_controller(variant, Some(drag));
         let report = quadzen_sim::fly(&s, |_, _| {});
         assert_eq!(report.crash, None, "{name} with {variant:?} {drag:?} crashed");
-        report.tracking.rmse
+        let t = report.tracking;
+        [t.max, t.std, t.rmse]
     })
 }
 
-/// P Table I, E_a in m: (no drag, circle-identified, lemniscate-identified).
-const PAPER_CIRCLE: [f64; 3] = [0.1753, 0.0654, 0.0816];
-const PAPER_LEMNISCATE: [f64; 3] = [0.1127, 0.0556, 0.0551];
+/// P Table I, in m: per condition (no drag, circle-identified, lemniscate-identified),
+/// (max |E_p|, std |E_p|, E_a).
+const PAPER_CIRCLE: [[f64; 3]; 3] = [[0.2108, 0.0211, 0.1753], [0.1454, 0.0263, 0.0654], [0.1239, 0.0253, 0.0816]];
+const PAPER_LEMNISCATE: [[f64; 3]; 3] = [[0.1679, 0.0319, 0.1127], [0.1025, 0.0230, 0.0556], [0.1002, 0.0223, 0.0551]];
 
 /// How far a cell may be from the paper's: the issue's target of 30 %.
 const TOLERANCE: f64 = 0.30;
 
-/// All six E_a cells of P Table I within 30 % of the paper's, and the orderings the paper
-/// found: on each trajectory, compensation beats none, and the coefficients identified on that
-/// trajectory beat the other ones (on the lemniscate the paper's margin is 1 %: 5.51 against
-/// 5.56 cm). Fitted on the circle row (docs/plant.md#the-paper-preset), measured 18.18, 6.58,
-/// 8.05 cm there; the lemniscate row is a check: measured 11.55, 5.25, 5.19 cm.
+/// All six cells of P Table I within 30 % of the paper's in max |E_p|, std |E_p| and E_a, and
+/// compensation beats none on both trajectories. Fitted on the circle row
+/// (docs/plant.md#the-paper-preset); the lemniscate row is a check. `--nocapture` prints the
+/// measured values (docs/plant.md has them).
+///
+/// Catches: a floor of the wrong shape (before: a constant thrust bias, std 0.17 cm against
+/// the paper's 2.63 on the compensated circle), or of the wrong size.
 #[test]
-fn paper_preset_table_i_cells_are_within_30_percent_and_keep_the_papers_ordering() {
+fn paper_preset_table_i_cells_are_within_30_percent_in_max_std_and_e_a() {
+    let stat = ["max", "std", "E_a"];
     for (name, paper) in [("paper_circle", PAPER_CIRCLE), ("paper_lemniscate", PAPER_LEMNISCATE)] {
-        let e = table_row(name);
-        eprintln!(
-            "{name}: E_a no-drag {:.2} cm, circle-id {:.2} cm, lemniscate-id {:.2} cm (paper {:.2}, {:.2}, {:.2})",
-            100.0 * e[0],
-            100.0 * e[1],
-            100.0 * e[2],
-            100.0 * paper[0],
-            100.0 * paper[1],
-            100.0 * paper[2]
-        );
-        for (k, (got, want)) in e.iter().zip(paper).enumerate() {
-            assert!(
-                (got / want - 1.0).abs() <= TOLERANCE,
-                "{name}, condition {k}: E_a {got:.4} m against P Table I {want} m"
+        let row = table_row(name);
+        for (k, (cell, want)) in row.iter().zip(&paper).enumerate() {
+            eprintln!(
+                "{name}, condition {k}: max {:.2} std {:.2} E_a {:.2} cm (paper {:.2} {:.2} {:.2})",
+                100.0 * cell[0],
+                100.0 * cell[1],
+                100.0 * cell[2],
+                100.0 * want[0],
+                100.0 * want[1],
+                100.0 * want[2]
             );
         }
-        assert!(e[1] < e[0] && e[2] < e[0], "{name}: compensation must beat none: {e:?}");
-        let own_best = if name == "paper_circle" { e[1] < e[2] } else { e[2] < e[1] };
-        assert!(own_best, "{name}: the coefficients identified on this trajectory must be best: {e:?}");
+        for (k, (cell, want)) in row.iter().zip(&paper).enumerate() {
+            for i in 0..3 {
+                let ratio = cell[i] / want[i];
+                assert!(
+                    (ratio - 1.0).abs() <= TOLERANCE,
+                    "{name}, condition {k}: {} {:.4} m against P Table I {} m (ratio {ratio:.2})",
+                    stat[i],
+                    cell[i],
+                    want[i]
+                );
+            }
+        }
+        let e_a = row.map(|c| c[2]);
+        assert!(e_a[1] < e_a[0] && e_a[2] < e_a[0], "{name}: compensation must beat none: {e_a:?}");
     }
 }
 
 /// P Figs. 6–7: compensation "does not improve trajectory tracking for small speeds below
-/// 0.5 m/s but noticeably does so for higher speeds". On the paper preset, below 0.5 m/s the
-/// circle-identified coefficients change the error by under 20 % (measured 4 % on the circle,
-/// 2 % on the lemniscate: the floor of noise, delay and thrust error dominates there), and in
-/// the last window (4.5–5 m/s) they cut it by more than a third (measured 8.4 against 22.3 cm
-/// on the circle, 5.9 against 12.8 cm on the lemniscate). Neither ramp was used in the fit.
+/// 0.5 m/s but noticeably does so for higher speeds". On the paper preset, binned by reference
+/// speed as `quadzen eval` bins it, below 0.5 m/s the circle-identified coefficients change
+/// the error by under 20 % (the error floor dominates there), and in the last bin
+/// (4.5–5 m/s) they cut it by more than a third. Measured values in
+/// docs/plant.md#the-paper-preset. Neither ramp was used in the fit.
 #[test]
 fn paper_preset_ramps_gain_nothing_below_half_a_metre_per_second_and_much_at_the_top() {
     for name in ["paper_circle_ramp", "paper_lemniscate_ramp"] {

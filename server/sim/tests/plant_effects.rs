@@ -733,3 +733,70 @@ fn thrust_error_scales_the_thrust_the_rotors_give() {
         assert_close(plant.state().rotor_thrust[0], (1.0 + e) * hover, 1e-12, "rotor thrust");
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Effects (j) battery sag, (k) rotor spread, (l) quadratic airframe drag
+// ---------------------------------------------------------------------------------------------
+
+/// Battery sag: with `thrust_error_rate = r` the rotors give (1 + e + r t) times what the
+/// mixer asks for at time t. A hover command at t = 0 and at t = 20 s: the rotor thrust and
+/// the vertical acceleration follow the drifted gain.
+///
+/// Catches: the drift removed, its sign flipped, or the time not the plant's.
+#[test]
+fn battery_sag_drifts_the_thrust_error_linearly_in_time() {
+    let (e, r) = (0.02, -0.0015);
+    let params = PlantParams { thrust_error: e, thrust_error_rate: r, ..rotors_only() };
+    let hover = hover_rotor_thrust(&params);
+    for t0 in [0.0, 20.0] {
+        let mut plant = Plant::new(params.clone());
+        plant.reset(level(Vec3::zeros(), Vec3::zeros(), [hover; 4]), t0, command(GRAVITY, Vec3::zeros()), 7);
+        let (v_dot, _) = derivatives(&mut plant);
+        let gain = e + r * t0;
+        assert_close(v_dot.z, gain * GRAVITY, 1e-4, &format!("dv_z/dt at t = {t0} s"));
+        assert_close(plant.state().rotor_thrust[0], (1.0 + gain) * hover, 1e-12, &format!("rotor thrust at {t0} s"));
+    }
+}
+
+/// Rotor spread: rotor i gives (1 + s_i) times its command. With the left rotors 3 % strong
+/// and the right ones 3 % weak, a hover command at rest gives the roll torque
+/// l_y (sum over the left rotors minus the right ones) = l_y 4 (0.03 f_hover), so
+/// dw_x/dt = that / J_x, and the collective is unchanged (the errors sum to zero).
+///
+/// Catches: the spread removed, applied with the wrong sign or to the wrong rotors.
+#[test]
+fn rotor_spread_gives_each_rotor_its_own_thrust_and_a_torque() {
+    let s = 0.03;
+    let params = PlantParams { rotor_thrust_spread: [s, s, -s, -s], ..rotors_only() };
+    let hover = hover_rotor_thrust(&params);
+    let (l_y, j_x) = (params.vehicle.arm_y, params.vehicle.inertia[0]);
+    let mut plant = started(params, level(Vec3::zeros(), Vec3::zeros(), [hover; 4]), command(GRAVITY, Vec3::zeros()));
+    let (v_dot, w_dot) = derivatives(&mut plant);
+    let f = plant.state().rotor_thrust;
+    for (i, want) in [(1.0 + s) * hover, (1.0 + s) * hover, (1.0 - s) * hover, (1.0 - s) * hover].iter().enumerate() {
+        assert_close(f[i], *want, 1e-12, &format!("rotor {i}"));
+    }
+    assert_close(w_dot.x, l_y * 4.0 * s * hover / j_x, 1e-4, "dw_x/dt");
+    assert_abs(v_dot.z, 0.0, 1e-6, "dv_z/dt");
+}
+
+/// Quadratic airframe drag: level, at rest in still air but moving at v along x_B and y_B,
+/// the drag is -(d + k |v|) v per axis: dv/dt = -(d_x + k_x |v|) v_x along x, and the same
+/// along y, with |v| = sqrt(v_x^2 + v_y^2).
+///
+/// Catches: the term removed, its sign flipped, or the speed not the airspeed's magnitude.
+#[test]
+fn quadratic_airframe_drag_grows_with_the_speed_times_the_velocity() {
+    let (d, k) = ([0.2, 0.1, 0.0], [0.08, 0.1, 0.0]);
+    let params = PlantParams { drag: d, kh: 0.0, drag_quadratic: k, ..rotors_only() };
+    let hover = hover_rotor_thrust(&params);
+    let v = Vec3::new(3.0, -2.0, 0.0);
+    let mut plant = started(params, level(v, Vec3::zeros(), [hover; 4]), command(GRAVITY, Vec3::zeros()));
+    let a = plant.drag_acceleration();
+    let speed = v.norm();
+    assert_close(a.x, -(d[0] + k[0] * speed) * v.x, 1e-12, "drag acceleration x");
+    assert_close(a.y, -(d[1] + k[1] * speed) * v.y, 1e-12, "drag acceleration y");
+    let (v_dot, _) = derivatives(&mut plant);
+    assert_close(v_dot.x, -(d[0] + k[0] * speed) * v.x, 1e-4, "dv_x/dt");
+    assert_close(v_dot.y, -(d[1] + k[1] * speed) * v.y, 1e-4, "dv_y/dt");
+}

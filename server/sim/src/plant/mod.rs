@@ -5,6 +5,7 @@
 //! it advances in fixed physics steps of the rate loop's period, integrated with RK4 (the
 //! motors in closed form, `motors`).
 
+mod airframe_drag;
 mod lane;
 mod latency;
 mod mixer;
@@ -177,7 +178,10 @@ impl Plant {
             ),
             _ => 1.0,
         };
-        rigid_body::drag_acceleration(&r, &v_air_body, &self.drag, scale)
+        let rotor = rigid_body::drag_acceleration(&r, &v_air_body, &self.drag, scale);
+        // (l): the quadratic airframe drag, -R K |v_air| R^T v_air.
+        let k = Vec3::from(self.params.drag_quadratic);
+        rotor - r * (v_air_body.norm() * k.component_mul(&v_air_body))
     }
 
     /// The mass-normalised collective thrust acting now, including the k_h term, m/s^2.
@@ -263,6 +267,7 @@ impl Plant {
             kh: self.params.kh,
             torque_ab: self.torque_ab(),
             wind: V3::of(&self.wind.velocity()),
+            drag_quadratic: (self.params.drag_quadratic != [0.0; 3]).then(|| V3::of(&Vec3::from(self.params.drag_quadratic))),
         }
     }
 

@@ -74,6 +74,7 @@ impl Plant {
             && other.params.actuation == Actuation::Rotors
             && self.params.rate_loop.rate_hz == other.params.rate_loop.rate_hz
             && self.torque_ab().is_some() == other.torque_ab().is_some()
+            && (self.params.drag_quadratic == [0.0; 3]) == (other.params.drag_quadratic == [0.0; 3])
             && !rotor_gains::varying(&self.params)
             && !rotor_gains::varying(&other.params)
     }

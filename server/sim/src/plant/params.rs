@@ -187,6 +187,9 @@ pub struct PlantParams {
     /// Effect (k), rotor spread: each rotor's own relative thrust error, in `Mixer`'s rotor
     /// order (front-left, rear-left, rear-right, front-right). Only with `Actuation::Rotors`.
     pub rotor_thrust_spread: [f64; 4],
+    /// Effect (l): drag quadratic in the airspeed, a = -R K |v_air| R^T v_air, the diagonal of
+    /// K, mass-normalised, 1/m (`plant/airframe_drag.rs`).
+    pub drag_quadratic: [f64; 3],
 }
 
 impl PlantParams {
@@ -211,6 +214,7 @@ impl PlantParams {
             thrust_error: 0.0,
             thrust_error_rate: 0.0,
             rotor_thrust_spread: [0.0; 4],
+            drag_quadratic: [0.0; 3],
         }
     }
 
@@ -284,6 +288,7 @@ impl PlantParams {
         b::THRUST_ERROR.check(self.thrust_error)?;
         b::THRUST_ERROR_RATE.check(self.thrust_error_rate)?;
         b::ROTOR_THRUST_SPREAD.check_each(&self.rotor_thrust_spread)?;
+        b::DRAG_QUADRATIC.check_each(&self.drag_quadratic)?;
         if self.actuation == Actuation::Ideal && (self.motor_lag || self.gyroscopic || self.thrust_error != 0.0) {
             return Err(Invalid::new(
                 "plant.actuation",

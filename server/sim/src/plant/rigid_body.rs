@@ -3,6 +3,7 @@
 
 use crate::frames::{GRAVITY, Quat, Vec3};
 use crate::plant::State;
+use crate::plant::airframe_drag;
 use crate::plant::lane::{Lane, Pair, V3};
 
 /// What drives the body during one physics step besides its state and the actuation.
@@ -14,6 +15,8 @@ pub(crate) struct Inputs<T> {
     /// The A and B torque terms of P (4), `None` when both are zero (every shipped plant).
     pub torque_ab: Option<(V3<T>, V3<T>)>,
     pub wind: V3<T>,
+    /// Effect (l)'s K, `None` when zero (every preset but `paper`).
+    pub drag_quadratic: Option<V3<T>>,
 }
 
 /// The actuation at one RK4 stage: what the rotors exert (`motors`), or the ideal plant's
@@ -101,11 +104,16 @@ impl Inputs<Pair> {
             (Some((aa, ab)), Some((ba, bb))) => Some((V3::pair(aa, ba), V3::pair(ab, bb))),
             _ => None,
         };
+        let drag_quadratic = match (a.drag_quadratic, b.drag_quadratic) {
+            (Some(ka), Some(kb)) => Some(V3::pair(ka, kb)),
+            _ => None,
+        };
         Self {
             inertia: V3::pair(a.inertia, b.inertia),
             kh: Pair::new([a.kh, b.kh]),
             torque_ab,
             wind: V3::pair(a.wind, b.wind),
+            drag_quadratic,
         }
     }
 }
@@ -212,7 +220,10 @@ fn derivative<T: Lane>(x: &Body<T>, u: &Inputs<T>, f: &Stage<T>) -> Body<T> {
     let c = f.c + u.kh * v_h * v_h; // P (5)
 
     // P (2): v' = c z_B - R D R^T v_air - g z_W, as R (c e_z - D R^T v_air) - g z_W.
-    let drag_body = f.drag.component_mul(v_air_body);
+    let mut drag_body = f.drag.component_mul(v_air_body);
+    if let Some(k) = u.drag_quadratic {
+        drag_body = drag_body.add(airframe_drag::quadratic(k, v_air_body)); // (l)
+    }
     let mut v_dot = mul(&r, V3::new(-drag_body.x, -drag_body.y, c - drag_body.z));
     v_dot.z = v_dot.z - T::splat(GRAVITY);
     // P (3) as q' = q (0, w / 2), with the quaternion's coordinates (x, y, z, w).

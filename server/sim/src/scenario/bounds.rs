@@ -189,6 +189,8 @@ pub(crate) const ESTIMATE_DELAY: Bound = Bound::closed("plant.estimate.delay", "
 pub(crate) const THRUST_ERROR: Bound = Bound::closed("plant.thrust_error", "a relative error", "", -0.5, 0.5);
 pub(crate) const THRUST_ERROR_RATE: Bound =
     Bound::closed("plant.thrust_error_rate", "a drift of the relative thrust error", "1/s", -0.01, 0.01);
+pub(crate) const DRAG_QUADRATIC: Bound =
+    Bound::closed("plant.drag_quadratic", "a quadratic drag coefficient", "1/m", 0.0, 10.0);
 pub(crate) const ROTOR_THRUST_SPREAD: Bound =
     Bound::closed("plant.rotor_thrust_spread", "a relative error", "", -0.5, 0.5);
 pub(crate) const WIND_MEAN: Bound = Bound::closed("plant.wind.mean", "a velocity", "m/s", -50.0, 50.0);
@@ -322,6 +324,7 @@ pub const BOUNDS: &[Bound] = &[
     THRUST_ERROR,
     THRUST_ERROR_RATE,
     ROTOR_THRUST_SPREAD,
+    DRAG_QUADRATIC,
     WIND_MEAN,
     WIND_GUST_STD,
     WIND_GUST_TIME_CONSTANT,

@@ -129,6 +129,8 @@ pub struct PlantSpec {
     pub thrust_error_rate: Option<f64>,
     /// Each rotor's own relative thrust error.
     pub rotor_thrust_spread: Option<[f64; 4]>,
+    /// Drag quadratic in the airspeed, per body axis, 1/m.
+    pub drag_quadratic: Option<[f64; 3]>,
 }
 
 impl PlantSpec {
@@ -185,6 +187,9 @@ impl PlantSpec {
         }
         if let Some(x) = self.rotor_thrust_spread {
             p.rotor_thrust_spread = x;
+        }
+        if let Some(x) = self.drag_quadratic {
+            p.drag_quadratic = x;
         }
         p.validate()?;
         Ok(p)

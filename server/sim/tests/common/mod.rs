@@ -1,12 +1,12 @@
-//! What several integration tests need: the shipped scenario files, and the windows of the
-//! paper's speed ramps (P Figs. 6–7).
+//! What several integration tests need: the shipped scenario files, and the error of the
+//! paper's speed ramps by reference speed (P Figs. 6–7).
 
 #![allow(dead_code)] // each test binary uses its own part
 
 use std::path::PathBuf;
 
 use quadzen_sim::control::DragCoefficients;
-use quadzen_sim::fly;
+use quadzen_sim::{SPEED_BIN_WIDTH, SpeedBins, fly};
 use quadzen_sim::scenario::{ControllerVariant, Scenario};
 
 /// `scenarios/` of this checkout, found at run time: cargo sets the variable for the test,
@@ -29,27 +29,25 @@ pub fn load(name: &str) -> Scenario {
     Scenario::from_toml(&text(name), &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Width of the ramp windows, m/s of the ramp's maximum speed.
-pub const RAMP_WINDOW_MPS: f64 = 0.5;
 /// The ramps of P Fig. 6–7: maximum speed 0 to 5 m/s in 30 s.
 pub const RAMP_MAX_SPEED: f64 = 5.0;
-pub const RAMP_DURATION: f64 = 30.0;
 
-/// RMS |E_p| of a flight of ramp `name` in windows of 0.5 m/s of the ramp's maximum speed (3 s
-/// each; on the circle this is the speed itself), m: window 0 is below 0.5 m/s.
+/// RMS |E_p| of a flight of ramp `name` per bin of reference speed, m: bin i holds the control
+/// cycles whose reference speed |v_ref| lies in [0.5 i, 0.5 (i + 1)) m/s, the binning of
+/// `quadzen eval` and `quadzen fly` (`SpeedBins`) and of P Figs. 6–7, which plot the error
+/// against the reference speed. Bin 0 is below 0.5 m/s; ten bins up to the ramp's 5 m/s.
 pub fn ramp_windows(name: &str, variant: ControllerVariant, drag: Option<DragCoefficients>) -> Vec<f64> {
     let mut s = load(name);
     s.set_controller(variant, drag);
-    let windows = (RAMP_MAX_SPEED / RAMP_WINDOW_MPS).round() as usize;
-    let (mut sum_sq, mut n) = (vec![0.0; windows], vec![0usize; windows]);
+    let mut bins = SpeedBins::default();
     let report = fly(&s, |rec, measured| {
-        let i = ((rec.t / RAMP_DURATION * RAMP_MAX_SPEED / RAMP_WINDOW_MPS) as usize).min(windows - 1);
         if measured {
-            sum_sq[i] += rec.e_p * rec.e_p;
-            n[i] += 1;
+            bins.push(rec.v_ref.norm(), rec.e_p);
         }
     });
     assert_eq!(report.crash, None, "{name} with {variant:?} crashed");
-    assert!(n.iter().all(|&k| k > 100), "{name}: too few samples per window: {n:?}");
-    sum_sq.iter().zip(&n).map(|(s, &k)| (s / k as f64).sqrt()).collect()
+    let n = (RAMP_MAX_SPEED / SPEED_BIN_WIDTH).round() as usize;
+    let counts: Vec<u64> = (0..n).map(|i| bins.samples(i)).collect();
+    assert!(counts.iter().all(|&k| k > 50), "{name}: too few samples per speed bin: {counts:?}");
+    (0..n).map(|i| bins.rms(i).unwrap_or(f64::NAN)).collect()
 }
