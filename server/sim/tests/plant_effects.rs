@@ -639,7 +639,10 @@ fn every_plant_key_reaches_the_plant() {
          noise = { position = 0.01, velocity = 0.02, attitude = 0.03, rate = 0.04 }\n\
          wind = { mean = [1.0, -2.0, 0.5], gust_std = [0.5, 0.4, 0.3], gust_time_constant = 2.0 }\n\
          estimate = { rate_hz = 100.0, delay = 0.007 }\n\
-         thrust_error = -0.03\n",
+         thrust_error = -0.03\n\
+         thrust_error_rate = -0.0004\n\
+         rotor_thrust_spread = [0.01, -0.02, 0.03, -0.04]\n\
+         drag_quadratic = [0.05, 0.06, 0.07]\n",
     );
     let want = PlantParams {
         drag: [0.3, 0.2, 0.1],
@@ -656,6 +659,9 @@ fn every_plant_key_reaches_the_plant() {
         wind: WindParams { mean: [1.0, -2.0, 0.5], gust_std: [0.5, 0.4, 0.3], gust_time_constant: 2.0 },
         estimate: EstimateParams { rate_hz: 100.0, delay: 0.007 },
         thrust_error: -0.03,
+        thrust_error_rate: -0.0004,
+        rotor_thrust_spread: [0.01, -0.02, 0.03, -0.04],
+        drag_quadratic: [0.05, 0.06, 0.07],
         ..PlantParams::ideal()
     };
     assert_eq!(on, want, "ideal preset with every effect on");

@@ -60,6 +60,9 @@ pub struct Plant {
     wind: Wind,
     rng_wind: ChaCha8Rng,
     rng_noise: ChaCha8Rng,
+    /// Effect (j)'s ripple and its own random stream, so that the other streams draw as before.
+    ripple: rotor_gains::Ripple,
+    rng_ripple: ChaCha8Rng,
     /// Principal moments of inertia: J is diagonal in the body frame.
     inertia: Vec3,
     drag: Vec3,
@@ -94,6 +97,8 @@ impl Plant {
             wind: Wind::new(&params.wind),
             rng_wind: ChaCha8Rng::seed_from_u64(0),
             rng_noise: ChaCha8Rng::seed_from_u64(1),
+            ripple: rotor_gains::Ripple::new(&params),
+            rng_ripple: ChaCha8Rng::seed_from_u64(2),
             inertia,
             drag: Vec3::from(params.drag),
             torque_a: Vec3::from(params.torque_drag_a),
@@ -117,6 +122,8 @@ impl Plant {
         self.rng_wind = ChaCha8Rng::seed_from_u64(seed);
         self.rng_noise = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
         self.wind.reset(&mut self.rng_wind);
+        self.rng_ripple = ChaCha8Rng::seed_from_u64(seed ^ 0x6A09_E667_F3BC_C908);
+        self.ripple.reset(&mut self.rng_ripple);
         self.latency.reset(cmd);
         self.active_cmd = cmd;
         self.rate_loop.reset();
@@ -277,7 +284,7 @@ impl Plant {
     fn rotor_stages(&mut self, cmd: &RateCommand, dt: f64) -> [RotorForces; 3] {
         let tau = self.rate_loop.torque(cmd, &self.state.w, &self.inertia, dt);
         self.rotor_cmd = self.mixer.mix(self.mixer_thrust(cmd), &tau);
-        let gains = rotor_gains::rotor_gains(&self.params, self.thrust_gain(), self.t);
+        let gains = rotor_gains::rotor_gains(&self.params, self.thrust_gain(), self.t, self.ripple.now());
         let f_cmd: [f64; 4] = std::array::from_fn(|i| self.rotor_cmd[i] * gains[i]);
         let decay = self.motors.lag().then(|| self.motors.decay(dt));
         let (model, now) = (&self.rotor_model, &self.forces_now);
@@ -308,6 +315,7 @@ impl Plant {
     /// What follows the rigid body's step: the wind, the clock, the motion-capture samples.
     fn finish_step(&mut self, dt: f64) {
         self.wind.advance(dt, &mut self.rng_wind);
+        self.ripple.advance(dt, &mut self.rng_ripple);
         self.t += dt;
         if let Some(s) = &mut self.sampled {
             s.update(&self.state, self.t, &self.params.noise, &mut self.rng_noise);

@@ -187,6 +187,11 @@ pub struct PlantParams {
     /// Effect (k), rotor spread: each rotor's own relative thrust error, in `Mixer`'s rotor
     /// order (front-left, rear-left, rear-right, front-right). Only with `Actuation::Rotors`.
     pub rotor_thrust_spread: [f64; 4],
+    /// Effect (j), battery ripple: standard deviation of a common thrust error that fluctuates
+    /// about the drift (stationary Ornstein–Uhlenbeck). Only with `Actuation::Rotors`.
+    pub thrust_error_std: f64,
+    /// Its correlation time, s.
+    pub thrust_error_time_constant: f64,
     /// Effect (l): drag quadratic in the airspeed, a = -R K |v_air| R^T v_air, the diagonal of
     /// K, mass-normalised, 1/m (`plant/airframe_drag.rs`).
     pub drag_quadratic: [f64; 3],
@@ -214,6 +219,8 @@ impl PlantParams {
             thrust_error: 0.0,
             thrust_error_rate: 0.0,
             rotor_thrust_spread: [0.0; 4],
+            thrust_error_std: 0.0,
+            thrust_error_time_constant: 0.0,
             drag_quadratic: [0.0; 3],
         }
     }
@@ -289,6 +296,15 @@ impl PlantParams {
         b::THRUST_ERROR_RATE.check(self.thrust_error_rate)?;
         b::ROTOR_THRUST_SPREAD.check_each(&self.rotor_thrust_spread)?;
         b::DRAG_QUADRATIC.check_each(&self.drag_quadratic)?;
+        b::THRUST_ERROR_STD.check(self.thrust_error_std)?;
+        b::THRUST_ERROR_TIME_CONSTANT.check(self.thrust_error_time_constant)?;
+        if self.thrust_error_std > 0.0 && self.thrust_error_time_constant <= 0.0 {
+            return Err(Invalid::number(
+                "plant.thrust_error_time_constant",
+                self.thrust_error_time_constant,
+                "a correlation time above 0 s when plant.thrust_error_std is above 0",
+            ));
+        }
         if self.actuation == Actuation::Ideal && (self.motor_lag || self.gyroscopic || self.thrust_error != 0.0) {
             return Err(Invalid::new(
                 "plant.actuation",
@@ -300,7 +316,7 @@ impl PlantParams {
             return Err(Invalid::new(
                 "plant.actuation",
                 "ideal",
-                "`rotors` when plant.thrust_error_rate or plant.rotor_thrust_spread is not 0 (the ideal plant has no rotors)",
+                "`rotors` when plant.thrust_error_rate, plant.thrust_error_std or plant.rotor_thrust_spread is not 0 (the ideal plant has no rotors)",
             ));
         }
         // Rotor speeds exist only with per-rotor actuation: rotor-speed drag on an ideal plant

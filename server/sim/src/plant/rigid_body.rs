@@ -220,10 +220,11 @@ fn derivative<T: Lane>(x: &Body<T>, u: &Inputs<T>, f: &Stage<T>) -> Body<T> {
     let c = f.c + u.kh * v_h * v_h; // P (5)
 
     // P (2): v' = c z_B - R D R^T v_air - g z_W, as R (c e_z - D R^T v_air) - g z_W.
-    let mut drag_body = f.drag.component_mul(v_air_body);
-    if let Some(k) = u.drag_quadratic {
-        drag_body = drag_body.add(airframe_drag::quadratic(k, v_air_body)); // (l)
-    }
+    let drag_body = f.drag.component_mul(v_air_body);
+    let drag_body = match u.drag_quadratic {
+        Some(k) => drag_body.add(airframe_drag::quadratic(k, v_air_body)), // (l)
+        None => drag_body,
+    };
     let mut v_dot = mul(&r, V3::new(-drag_body.x, -drag_body.y, c - drag_body.z));
     v_dot.z = v_dot.z - T::splat(GRAVITY);
     // P (3) as q' = q (0, w / 2), with the quaternion's coordinates (x, y, z, w).

@@ -189,6 +189,10 @@ pub(crate) const ESTIMATE_DELAY: Bound = Bound::closed("plant.estimate.delay", "
 pub(crate) const THRUST_ERROR: Bound = Bound::closed("plant.thrust_error", "a relative error", "", -0.5, 0.5);
 pub(crate) const THRUST_ERROR_RATE: Bound =
     Bound::closed("plant.thrust_error_rate", "a drift of the relative thrust error", "1/s", -0.01, 0.01);
+pub(crate) const THRUST_ERROR_STD: Bound =
+    Bound::closed("plant.thrust_error_std", "a standard deviation of the relative thrust error", "", 0.0, 0.2);
+pub(crate) const THRUST_ERROR_TIME_CONSTANT: Bound =
+    Bound::closed("plant.thrust_error_time_constant", "a time", "s", 0.0, 1000.0);
 pub(crate) const DRAG_QUADRATIC: Bound =
     Bound::closed("plant.drag_quadratic", "a quadratic drag coefficient", "1/m", 0.0, 10.0);
 pub(crate) const ROTOR_THRUST_SPREAD: Bound =
@@ -323,6 +327,8 @@ pub const BOUNDS: &[Bound] = &[
     ESTIMATE_DELAY,
     THRUST_ERROR,
     THRUST_ERROR_RATE,
+    THRUST_ERROR_STD,
+    THRUST_ERROR_TIME_CONSTANT,
     ROTOR_THRUST_SPREAD,
     DRAG_QUADRATIC,
     WIND_MEAN,

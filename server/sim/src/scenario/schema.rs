@@ -127,6 +127,10 @@ pub struct PlantSpec {
     pub thrust_error: Option<f64>,
     /// Drift of the thrust error (battery sag), 1/s.
     pub thrust_error_rate: Option<f64>,
+    /// Standard deviation of the fluctuating common thrust error (battery ripple).
+    pub thrust_error_std: Option<f64>,
+    /// Its correlation time, s.
+    pub thrust_error_time_constant: Option<f64>,
     /// Each rotor's own relative thrust error.
     pub rotor_thrust_spread: Option<[f64; 4]>,
     /// Drag quadratic in the airspeed, per body axis, 1/m.
@@ -184,6 +188,12 @@ impl PlantSpec {
         }
         if let Some(x) = self.thrust_error_rate {
             p.thrust_error_rate = x;
+        }
+        if let Some(x) = self.thrust_error_std {
+            p.thrust_error_std = x;
+        }
+        if let Some(x) = self.thrust_error_time_constant {
+            p.thrust_error_time_constant = x;
         }
         if let Some(x) = self.rotor_thrust_spread {
             p.rotor_thrust_spread = x;
