@@ -11,7 +11,8 @@ use quadzen_identify::{Coefficient, IdentifyConfig, IdentifyOutcome, identify};
 use quadzen_sim::scenario::Scenario;
 
 fn load(name: &str) -> Scenario {
-    let dir = PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()));
+    let dir =
+        PathBuf::from(std::env::var_os("CARGO_MANIFEST_DIR").unwrap_or_else(|| env!("CARGO_MANIFEST_DIR").into()));
     let path = dir.join(format!("../../scenarios/{name}.toml"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     Scenario::from_toml(&text, &path.display().to_string()).unwrap_or_else(|e| panic!("{e}"))

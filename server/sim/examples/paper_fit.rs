@@ -68,8 +68,12 @@ fn load(name: &str, overrides: &[String]) -> Result<Scenario, Box<dyn std::error
     let text = text.replacen("preset = \"paper\"", &format!("preset = \"paper\"{extra}"), 1);
     // `gust_time` is no line of its own but the time constant of `gust`'s.
     let gust_time = overrides.iter().find_map(|o| o.strip_prefix("gust_time=")).unwrap_or("1.0");
-    let text: String =
-        text.lines().filter(|l| !l.starts_with("gust_time")).collect::<Vec<_>>().join("\n").replace("GUST_TIME", gust_time);
+    let text: String = text
+        .lines()
+        .filter(|l| !l.starts_with("gust_time"))
+        .collect::<Vec<_>>()
+        .join("\n")
+        .replace("GUST_TIME", gust_time);
     Ok(Scenario::from_toml(&text, &path.display().to_string())?)
 }
 

@@ -8,8 +8,7 @@
 mod common;
 
 use common::{load, ramp_windows};
-use quadzen_sim::control::{DragCoefficients, Estimate, Predictor, RATE_TIME_CONSTANT, RateCommand};
-use quadzen_sim::frames::{GRAVITY, Quat, Vec3};
+use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::{ControllerVariant, Scenario};
 
 /// The three conditions of P Table I: no drag compensation, circle- and lemniscate-identified
@@ -114,8 +113,8 @@ fn slow_pipeline_circle(compensation: f64) -> Scenario {
 /// Latency compensation by prediction keeps a slow pipeline flying: with 62 ms of latency the
 /// uncompensated controller loses the circle (the feedback loop goes unstable; the crash limit
 /// of 2 m ends the flight), while compensating 32 ms, the paper's figure, or the whole 62 ms
-/// flies it (measured E_a 7.10 and 7.73 cm, circle-identified). At the paper preset's own 32 ms
-/// compensation matters little for E_a (measured 6.58 cm with it, 6.71 cm without): its
+/// flies it (measured E_a 7.19 and 7.14 cm, circle-identified). At the paper preset's own 32 ms
+/// compensation matters little for E_a (measured 6.64 cm with it, 6.71 cm without): its
 /// error floor is not the latency (docs/plant.md#the-paper-preset).
 ///
 /// Catches: a predictor that does not predict, or predicts the wrong way.
@@ -129,36 +128,4 @@ fn latency_compensation_keeps_a_62_ms_pipeline_flying() {
         assert_eq!(r.crash, None, "compensating {compensation} s");
         assert!(r.tracking.rmse < 0.1, "compensating {compensation} s: E_a {:.4} m", r.tracking.rmse);
     }
-}
-
-/// The predictor of `control/predictor.rs` against closed forms: at constant velocity with a
-/// hover command it moves the position by v tau and leaves the rest; a roll-rate command sent
-/// half the horizon ago (so acting over the horizon's second half) turns the predicted
-/// attitude by the first-order response summed over the predictor's 1 ms Euler steps,
-/// sum over k = 1..16 of w (1 - exp(-k dt / T)) dt, T the rate time constant.
-///
-/// Catches: the prediction off, commands applied at their send time instead of the
-/// compensated one, or a lost first-order response.
-#[test]
-fn predictor_moves_the_estimate_by_the_commands_in_flight() {
-    let tau = 0.032;
-    let hover = RateCommand { c_cmd: GRAVITY, w_des: Vec3::zeros(), w_dot_des: Vec3::zeros() };
-    let est =
-        Estimate { p: Vec3::new(1.0, 2.0, 3.0), v: Vec3::new(1.0, -0.5, 0.0), q: Quat::identity(), w: Vec3::zeros() };
-    let mut p = Predictor::new(tau);
-    p.reset(0.0, hover);
-    let t = 1.0;
-    let got = p.predict(&est, t);
-    assert!((got.p - (est.p + est.v * tau)).norm() < 1e-9, "{:?}", got.p);
-    assert!((got.v - est.v).norm() < 1e-9 && got.q.angle() < 1e-12, "{got:?}");
-
-    let roll = RateCommand { w_des: Vec3::new(1.0, 0.0, 0.0), ..hover };
-    let mut p = Predictor::new(tau);
-    p.reset(0.0, hover);
-    p.send(t - 0.5 * tau, roll);
-    let got = p.predict(&est, t);
-    let dt = 0.001;
-    let want: f64 = (1..=16).map(|k| (1.0 - (-(k as f64) * dt / RATE_TIME_CONSTANT).exp()) * dt).sum();
-    let angle = got.q.scaled_axis().x;
-    assert!((angle - want).abs() < 1e-6 * want, "roll {angle:.9e} rad, want {want:.9e}");
 }

@@ -6,8 +6,8 @@
 use std::path::PathBuf;
 
 use quadzen_sim::control::DragCoefficients;
-use quadzen_sim::{SPEED_BIN_WIDTH, SpeedBins, fly};
 use quadzen_sim::scenario::{ControllerVariant, Scenario};
+use quadzen_sim::{SPEED_BIN_WIDTH, SpeedBins, fly};
 
 /// `scenarios/` of this checkout, found at run time: cargo sets the variable for the test,
 /// while the value compiled in may name another checkout whose build this binary is (CI's
