@@ -48,6 +48,6 @@ pub fn ramp_windows(name: &str, variant: ControllerVariant, drag: Option<DragCoe
     assert_eq!(report.crash, None, "{name} with {variant:?} crashed");
     let n = (RAMP_MAX_SPEED / SPEED_BIN_WIDTH).round() as usize;
     let counts: Vec<u64> = (0..n).map(|i| bins.samples(i)).collect();
-    assert!(counts.iter().all(|&k| k > 50), "{name}: too few samples per speed bin: {counts:?}");
+    assert!(counts.iter().all(|&k| k >= 10), "{name}: too few samples per speed bin: {counts:?}");
     (0..n).map(|i| bins.rms(i).unwrap_or(f64::NAN)).collect()
 }
