@@ -1,6 +1,6 @@
 //! The paper's identification (P §VII-C) on the paper preset (docs/plant.md#the-paper-preset,
 //! docs/identification.md#the-paper-preset): (d_x, d_y) identified from zero on
-//! `paper_circle` and `paper_lemniscate` with d_z = 0 and k_h = 0.009 held, as the paper did,
+//! `paper_circle`, `paper_lemniscate` and `paper_circle_2p8` (the circle at 2.8 m/s) with d_z = 0 and k_h = 0.009 held, as the paper did,
 //! against the paper's identified values; then with d_z free too, to show whether d_z takes
 //! up the error floor; and each set's E_a over the scenario's ten loops.
 //!
@@ -14,7 +14,8 @@ use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::{ControllerVariant, Scenario};
 
 /// P §VII-C: (d_x, d_y) identified on the circle and on the lemniscate, 1/s.
-const PAPER: [(&str, [f64; 2]); 2] = [("paper_circle", [0.544, 0.386]), ("paper_lemniscate", [0.491, 0.236])];
+const PAPER: [(&str, [f64; 2]); 3] =
+    [("paper_circle", [0.544, 0.386]), ("paper_lemniscate", [0.491, 0.236]), ("paper_circle_2p8", [0.425, 0.256])];
 
 fn load(name: &str, overrides: &[String]) -> Result<Scenario, Box<dyn std::error::Error>> {
     let dir = std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into());

@@ -35,14 +35,13 @@ const CONDITIONS: [(ControllerVariant, DragCoefficients); 3] = [
 
 /// The fitted parameters: name, first value, step of the coordinate search, bounds. A name
 /// is a `[plant]` key, or one of `override_line`'s shorthands.
-const FITTED: [(&str, f64, f64, f64, f64); 7] = [
-    ("thrust_error", 0.02, 0.01, -0.05, 0.05),
-    ("thrust_error_rate", -0.0005, 0.0002, -0.001, 0.001),
-    ("thrust_error_std", 0.02, 0.005, 0.0, 0.05),
-    ("thrust_error_time_constant", 1.0, 0.5, 0.1, 10.0),
-    ("spread", 0.01, 0.005, 0.0, 0.05),
+const FITTED: [(&str, f64, f64, f64, f64); 6] = [
+    ("thrust_error", 0.01, 0.005, -0.015, 0.015),
+    ("thrust_error_rate", -0.001, 0.0002, -0.001, 0.001),
+    ("thrust_error_std", 0.04, 0.005, 0.0, 0.05),
+    ("thrust_error_time_constant", 1.5, 0.5, 0.1, 10.0),
+    ("spread", 0.0, 0.005, 0.0, 0.05),
     ("gust", 0.1, 0.05, 0.0, 1.0),
-    ("latency", 0.0245, 0.005, 0.0245, 0.06),
 ];
 
 /// The `[plant]` line of a fitted parameter: `spread` s is `rotor_thrust_spread` (s, s, -s, -s)

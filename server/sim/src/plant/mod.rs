@@ -22,8 +22,8 @@ mod wind;
 
 pub use mixer::Mixer;
 pub use params::{
-    Actuation, DragModel, EstimateParams, NoiseParams, PAPER_COMMAND_LATENCY, PAPER_ESTIMATE_DELAY, PAPER_THRUST_ERROR,
-    PlantParams, RateLoopParams, WindParams,
+    Actuation, DragModel, EstimateParams, NoiseParams, PAPER_COMMAND_LATENCY, PAPER_ESTIMATE_DELAY,
+    PAPER_QUADRATIC_SHARE, PAPER_THRUST_ERROR, PlantParams, RateLoopParams, WindParams,
 };
 pub use state::State;
 

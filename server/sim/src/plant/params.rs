@@ -137,9 +137,14 @@ pub const PAPER_ESTIMATE_DELAY: f64 = 0.005;
 /// paper compensates (P §VII-A), with the estimate's 5 ms delay and its mean age of half a
 /// 200 Hz frame, 2.5 ms (`docs/plant.md#the-paper-preset`).
 pub const PAPER_COMMAND_LATENCY: f64 = 0.0245;
-/// The paper preset's thrust error: fitted on the circle rows of P Table I
-/// (`docs/plant.md#the-paper-preset`).
-pub const PAPER_THRUST_ERROR: f64 = 0.035;
+/// The paper preset's constant thrust error (effect (h)): fitted on the circle rows of P
+/// Table I, at the bound of 1.5 % the fit was given (`docs/plant.md#the-paper-preset`).
+pub const PAPER_THRUST_ERROR: f64 = 0.015;
+/// The paper preset's split of the drag identified on the circle at 4 m/s, (0.544, 0.386)
+/// 1/s, into the linear rotor drag (effect (a), given at hover) and the quadratic airframe
+/// drag (effect (l)): a share of 0.2 along x_B and 0.8 along y_B is quadratic, set from the
+/// paper's identification on the circle at 2.8 m/s (`docs/plant.md#the-paper-preset`).
+pub const PAPER_QUADRATIC_SHARE: [f64; 2] = [0.2, 0.8];
 
 /// Everything that defines the simulated vehicle and its surroundings.
 #[derive(Debug, Clone, PartialEq)]
@@ -256,23 +261,37 @@ impl PlantParams {
         self.kh /= k;
     }
 
-    /// The error sources of the paper's real flights (P §VII-A), each from its source, with
-    /// the one that no source pins down, the thrust error, fitted to the circle rows of P
-    /// Table I
-    /// (`docs/plant.md#the-paper-preset`): the realistic plant, plus
+    /// The error sources of the paper's real flights (P §VII-A), each from its source or
+    /// fitted to the circle rows of P Table I (`docs/plant.md#the-paper-preset`): the
+    /// realistic plant, plus
     /// - the flight controller's rate loop at 4 kHz (P §VII-A);
     /// - motion capture at 200 Hz (P §VII-A) with its noise and delay (effects (e), (g));
     /// - the pipeline latency of the commands (effect (d)), which with the estimate's delay
     ///   and age makes the 32 ms the controller compensates on average (P §VII-A,
     ///   `[controller] latency_compensation`);
-    /// - a battery-voltage thrust compensation that is off (effect (h), fitted).
+    /// - the drag split into a linear and a quadratic part (effects (a), (l)), so that it grows
+    ///   with the speed as the paper's identifications at 2.8 and 4 m/s say (P §VII-C);
+    /// - a battery-voltage thrust compensation that is off by a constant, a drift and a ripple
+    ///   (effects (h), (j); fitted);
+    /// - the air the vehicle stirs up in a closed room (effect (f), horizontal gusts; fitted).
     pub fn paper() -> Self {
+        let circle = [0.544, 0.386]; // P §VII-C, identified on the circle at 4 m/s
+        // The circle at 4 m/s flies at c = 13.24 m/s^2, where rotor-speed drag is
+        // sqrt(13.24 / g) = 1.16 times its hover value (`realistic`).
+        let thrust_factor = (13.24_f64 / crate::frames::GRAVITY).sqrt();
+        let [sx, sy] = PAPER_QUADRATIC_SHARE;
         Self {
             rate_loop: RateLoopParams { rate_hz: 4000.0, ..RateLoopParams::default() },
             latency: PAPER_COMMAND_LATENCY,
             noise: NoiseParams { position: 0.001, velocity: 0.01, attitude: 0.002, rate: 0.01 },
             estimate: EstimateParams { rate_hz: 200.0, delay: PAPER_ESTIMATE_DELAY },
+            drag: [(1.0 - sx) * circle[0] / thrust_factor, (1.0 - sy) * circle[1] / thrust_factor, 0.0],
+            drag_quadratic: [sx * circle[0] / 4.0, sy * circle[1] / 4.0, 0.0], // at |v| = 4 m/s
             thrust_error: PAPER_THRUST_ERROR,
+            thrust_error_rate: 0.0004,
+            thrust_error_std: 0.028,
+            thrust_error_time_constant: 2.0,
+            wind: WindParams { mean: [0.0; 3], gust_std: [0.125, 0.125, 0.0], gust_time_constant: 1.0 },
             ..Self::realistic()
         }
     }
