@@ -642,6 +642,8 @@ fn every_plant_key_reaches_the_plant() {
          thrust_error = -0.03\n\
          thrust_error_rate = -0.0004\n\
          rotor_thrust_spread = [0.01, -0.02, 0.03, -0.04]\n\
+         thrust_error_std = 0.015\n\
+         thrust_error_time_constant = 3.0\n\
          drag_quadratic = [0.05, 0.06, 0.07]\n",
     );
     let want = PlantParams {
@@ -661,6 +663,8 @@ fn every_plant_key_reaches_the_plant() {
         thrust_error: -0.03,
         thrust_error_rate: -0.0004,
         rotor_thrust_spread: [0.01, -0.02, 0.03, -0.04],
+        thrust_error_std: 0.015,
+        thrust_error_time_constant: 3.0,
         drag_quadratic: [0.05, 0.06, 0.07],
         ..PlantParams::ideal()
     };
@@ -762,6 +766,38 @@ fn battery_sag_drifts_the_thrust_error_linearly_in_time() {
         assert_close(v_dot.z, gain * GRAVITY, 1e-4, &format!("dv_z/dt at t = {t0} s"));
         assert_close(plant.state().rotor_thrust[0], (1.0 + gain) * hover, 1e-12, &format!("rotor thrust at {t0} s"));
     }
+}
+
+/// Battery ripple: a common thrust error that fluctuates about the drift as a stationary
+/// Ornstein–Uhlenbeck process of standard deviation `thrust_error_std` and correlation time
+/// `thrust_error_time_constant`, the same on all four rotors. Read from the rotor thrusts of a
+/// hover command (no motor lag: the thrust is the command times the gain), sampled at 100 Hz
+/// over 4,000 s with tau = 0.5 s; the tolerances are those of the gusts' test (four sigma).
+///
+/// Catches: the ripple removed, not advanced, with the wrong variance, or not common to the
+/// rotors.
+#[test]
+fn battery_ripple_is_a_common_thrust_error_with_its_std_and_time_constant() {
+    let (sigma, tau) = (0.03, 0.5);
+    let mut params = PlantParams { thrust_error_std: sigma, thrust_error_time_constant: tau, ..rotors_only() };
+    params.rate_loop.rate_hz = 100.0;
+    let dt = 1.0 / params.rate_loop.rate_hz;
+    let hover = hover_rotor_thrust(&params);
+    let lag = (tau / dt).round() as usize;
+    let mut plant = started(params, level(Vec3::zeros(), Vec3::zeros(), [hover; 4]), command(GRAVITY, Vec3::zeros()));
+    let x: Vec<f64> = (0..400_000)
+        .map(|_| {
+            plant.physics_step(dt);
+            let f = plant.state().rotor_thrust;
+            assert!(f.iter().all(|fi| *fi == f[0]), "the ripple differs between rotors: {f:?}");
+            f[0] / hover - 1.0
+        })
+        .collect();
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    assert_abs(mean, 0.0, 0.1 * sigma, "ripple mean");
+    assert_close(rms(&x), sigma, 0.08, "ripple standard deviation");
+    let corr = x.iter().zip(&x[lag..]).map(|(a, b)| a * b).sum::<f64>() / (x.len() - lag) as f64 / (sigma * sigma);
+    assert_abs(corr, (-1.0f64).exp(), 0.06, "ripple autocorrelation at one time constant");
 }
 
 /// Rotor spread: rotor i gives (1 + s_i) times its command. With the left rotors 3 % strong
