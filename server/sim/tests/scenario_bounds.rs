@@ -134,6 +134,11 @@ fn full_files() -> Vec<ScenarioFile> {
         wind: Some(WindParams::default()),
         estimate: Some(EstimateParams::default()),
         thrust_error: Some(0.0),
+        thrust_error_rate: Some(0.0),
+        thrust_error_std: Some(0.0),
+        thrust_error_time_constant: Some(0.0),
+        rotor_thrust_spread: Some([0.0; 4]),
+        drag_quadratic: Some([0.0; 3]),
     };
     let range = Some([1.0, 1.0]);
     let env = EnvSpec {

@@ -195,7 +195,8 @@ pub struct PlantParams {
     /// Effect (j), battery ripple: standard deviation of a common thrust error that fluctuates
     /// about the drift (stationary Ornstein–Uhlenbeck). Only with `Actuation::Rotors`.
     pub thrust_error_std: f64,
-    /// Its correlation time, s.
+    /// Its correlation time, s; 0 turns the ripple off whatever `thrust_error_std` says (as
+    /// `WindParams::gust_time_constant` does the gusts).
     pub thrust_error_time_constant: f64,
     /// Effect (l): drag quadratic in the airspeed, a = -R K |v_air| R^T v_air, the diagonal of
     /// K, mass-normalised, 1/m (`plant/airframe_drag.rs`).
@@ -317,13 +318,6 @@ impl PlantParams {
         b::DRAG_QUADRATIC.check_each(&self.drag_quadratic)?;
         b::THRUST_ERROR_STD.check(self.thrust_error_std)?;
         b::THRUST_ERROR_TIME_CONSTANT.check(self.thrust_error_time_constant)?;
-        if self.thrust_error_std > 0.0 && self.thrust_error_time_constant <= 0.0 {
-            return Err(Invalid::number(
-                "plant.thrust_error_time_constant",
-                self.thrust_error_time_constant,
-                "a correlation time above 0 s when plant.thrust_error_std is above 0",
-            ));
-        }
         if self.actuation == Actuation::Ideal && (self.motor_lag || self.gyroscopic || self.thrust_error != 0.0) {
             return Err(Invalid::new(
                 "plant.actuation",
