@@ -639,7 +639,12 @@ fn every_plant_key_reaches_the_plant() {
          noise = { position = 0.01, velocity = 0.02, attitude = 0.03, rate = 0.04 }\n\
          wind = { mean = [1.0, -2.0, 0.5], gust_std = [0.5, 0.4, 0.3], gust_time_constant = 2.0 }\n\
          estimate = { rate_hz = 100.0, delay = 0.007 }\n\
-         thrust_error = -0.03\n",
+         thrust_error = -0.03\n\
+         thrust_error_rate = -0.0004\n\
+         rotor_thrust_spread = [0.01, -0.02, 0.03, -0.04]\n\
+         thrust_error_std = 0.015\n\
+         thrust_error_time_constant = 3.0\n\
+         drag_quadratic = [0.05, 0.06, 0.07]\n",
     );
     let want = PlantParams {
         drag: [0.3, 0.2, 0.1],
@@ -656,6 +661,11 @@ fn every_plant_key_reaches_the_plant() {
         wind: WindParams { mean: [1.0, -2.0, 0.5], gust_std: [0.5, 0.4, 0.3], gust_time_constant: 2.0 },
         estimate: EstimateParams { rate_hz: 100.0, delay: 0.007 },
         thrust_error: -0.03,
+        thrust_error_rate: -0.0004,
+        rotor_thrust_spread: [0.01, -0.02, 0.03, -0.04],
+        thrust_error_std: 0.015,
+        thrust_error_time_constant: 3.0,
+        drag_quadratic: [0.05, 0.06, 0.07],
         ..PlantParams::ideal()
     };
     assert_eq!(on, want, "ideal preset with every effect on");
@@ -732,4 +742,103 @@ fn thrust_error_scales_the_thrust_the_rotors_give() {
         assert_close(v_dot.z, e * GRAVITY, 1e-4, &format!("dv_z/dt with thrust_error {e}"));
         assert_close(plant.state().rotor_thrust[0], (1.0 + e) * hover, 1e-12, "rotor thrust");
     }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Effects (j) battery sag, (k) rotor spread, (l) quadratic airframe drag
+// ---------------------------------------------------------------------------------------------
+
+/// Battery sag: with `thrust_error_rate = r` the rotors give (1 + e + r t) times what the
+/// mixer asks for at time t. A hover command at t = 0 and at t = 20 s: the rotor thrust and
+/// the vertical acceleration follow the drifted gain.
+///
+/// Catches: the drift removed, its sign flipped, or the time not the plant's.
+#[test]
+fn battery_sag_drifts_the_thrust_error_linearly_in_time() {
+    let (e, r) = (0.02, -0.0015);
+    let params = PlantParams { thrust_error: e, thrust_error_rate: r, ..rotors_only() };
+    let hover = hover_rotor_thrust(&params);
+    for t0 in [0.0, 20.0] {
+        let mut plant = Plant::new(params.clone());
+        plant.reset(level(Vec3::zeros(), Vec3::zeros(), [hover; 4]), t0, command(GRAVITY, Vec3::zeros()), 7);
+        let (v_dot, _) = derivatives(&mut plant);
+        let gain = e + r * t0;
+        assert_close(v_dot.z, gain * GRAVITY, 1e-4, &format!("dv_z/dt at t = {t0} s"));
+        assert_close(plant.state().rotor_thrust[0], (1.0 + gain) * hover, 1e-12, &format!("rotor thrust at {t0} s"));
+    }
+}
+
+/// Battery ripple: a common thrust error that fluctuates about the drift as a stationary
+/// Ornstein–Uhlenbeck process of standard deviation `thrust_error_std` and correlation time
+/// `thrust_error_time_constant`, the same on all four rotors. Read from the rotor thrusts of a
+/// hover command (no motor lag: the thrust is the command times the gain), sampled at 100 Hz
+/// over 4,000 s with tau = 0.5 s; the tolerances are those of the gusts' test (four sigma).
+///
+/// Catches: the ripple removed, not advanced, with the wrong variance, or not common to the
+/// rotors.
+#[test]
+fn battery_ripple_is_a_common_thrust_error_with_its_std_and_time_constant() {
+    let (sigma, tau) = (0.03, 0.5);
+    let mut params = PlantParams { thrust_error_std: sigma, thrust_error_time_constant: tau, ..rotors_only() };
+    params.rate_loop.rate_hz = 100.0;
+    let dt = 1.0 / params.rate_loop.rate_hz;
+    let hover = hover_rotor_thrust(&params);
+    let lag = (tau / dt).round() as usize;
+    let mut plant = started(params, level(Vec3::zeros(), Vec3::zeros(), [hover; 4]), command(GRAVITY, Vec3::zeros()));
+    let x: Vec<f64> = (0..400_000)
+        .map(|_| {
+            plant.physics_step(dt);
+            let f = plant.state().rotor_thrust;
+            assert!(f.iter().all(|fi| *fi == f[0]), "the ripple differs between rotors: {f:?}");
+            f[0] / hover - 1.0
+        })
+        .collect();
+    let mean = x.iter().sum::<f64>() / x.len() as f64;
+    assert_abs(mean, 0.0, 0.1 * sigma, "ripple mean");
+    assert_close(rms(&x), sigma, 0.08, "ripple standard deviation");
+    let corr = x.iter().zip(&x[lag..]).map(|(a, b)| a * b).sum::<f64>() / (x.len() - lag) as f64 / (sigma * sigma);
+    assert_abs(corr, (-1.0f64).exp(), 0.06, "ripple autocorrelation at one time constant");
+}
+
+/// Rotor spread: rotor i gives (1 + s_i) times its command. With the left rotors 3 % strong
+/// and the right ones 3 % weak, a hover command at rest gives the roll torque
+/// l_y (sum over the left rotors minus the right ones) = l_y 4 (0.03 f_hover), so
+/// dw_x/dt = that / J_x, and the collective is unchanged (the errors sum to zero).
+///
+/// Catches: the spread removed, applied with the wrong sign or to the wrong rotors.
+#[test]
+fn rotor_spread_gives_each_rotor_its_own_thrust_and_a_torque() {
+    let s = 0.03;
+    let params = PlantParams { rotor_thrust_spread: [s, s, -s, -s], ..rotors_only() };
+    let hover = hover_rotor_thrust(&params);
+    let (l_y, j_x) = (params.vehicle.arm_y, params.vehicle.inertia[0]);
+    let mut plant = started(params, level(Vec3::zeros(), Vec3::zeros(), [hover; 4]), command(GRAVITY, Vec3::zeros()));
+    let (v_dot, w_dot) = derivatives(&mut plant);
+    let f = plant.state().rotor_thrust;
+    for (i, want) in [(1.0 + s) * hover, (1.0 + s) * hover, (1.0 - s) * hover, (1.0 - s) * hover].iter().enumerate() {
+        assert_close(f[i], *want, 1e-12, &format!("rotor {i}"));
+    }
+    assert_close(w_dot.x, l_y * 4.0 * s * hover / j_x, 1e-4, "dw_x/dt");
+    assert_abs(v_dot.z, 0.0, 1e-6, "dv_z/dt");
+}
+
+/// Quadratic airframe drag: level, at rest in still air but moving at v along x_B and y_B,
+/// the drag is -(d + k |v|) v per axis: dv/dt = -(d_x + k_x |v|) v_x along x, and the same
+/// along y, with |v| = sqrt(v_x^2 + v_y^2).
+///
+/// Catches: the term removed, its sign flipped, or the speed not the airspeed's magnitude.
+#[test]
+fn quadratic_airframe_drag_grows_with_the_speed_times_the_velocity() {
+    let (d, k) = ([0.2, 0.1, 0.0], [0.08, 0.1, 0.0]);
+    let params = PlantParams { drag: d, kh: 0.0, drag_quadratic: k, ..rotors_only() };
+    let hover = hover_rotor_thrust(&params);
+    let v = Vec3::new(3.0, -2.0, 0.0);
+    let mut plant = started(params, level(v, Vec3::zeros(), [hover; 4]), command(GRAVITY, Vec3::zeros()));
+    let a = plant.drag_acceleration();
+    let speed = v.norm();
+    assert_close(a.x, -(d[0] + k[0] * speed) * v.x, 1e-12, "drag acceleration x");
+    assert_close(a.y, -(d[1] + k[1] * speed) * v.y, 1e-12, "drag acceleration y");
+    let (v_dot, _) = derivatives(&mut plant);
+    assert_close(v_dot.x, -(d[0] + k[0] * speed) * v.x, 1e-4, "dv_x/dt");
+    assert_close(v_dot.y, -(d[1] + k[1] * speed) * v.y, 1e-4, "dv_y/dt");
 }

@@ -5,6 +5,7 @@
 //! it advances in fixed physics steps of the rate loop's period, integrated with RK4 (the
 //! motors in closed form, `motors`).
 
+mod airframe_drag;
 mod lane;
 mod latency;
 mod mixer;
@@ -14,14 +15,15 @@ mod pair;
 mod params;
 mod rate_loop;
 mod rigid_body;
+mod rotor_gains;
 mod sampled_estimate;
 mod state;
 mod wind;
 
 pub use mixer::Mixer;
 pub use params::{
-    Actuation, DragModel, EstimateParams, NoiseParams, PAPER_COMMAND_LATENCY, PAPER_ESTIMATE_DELAY, PAPER_THRUST_ERROR,
-    PlantParams, RateLoopParams, WindParams,
+    Actuation, DragModel, EstimateParams, NoiseParams, PAPER_COMMAND_LATENCY, PAPER_ESTIMATE_DELAY,
+    PAPER_QUADRATIC_SHARE, PAPER_THRUST_ERROR, PlantParams, RateLoopParams, WindParams,
 };
 pub use state::State;
 
@@ -68,6 +70,9 @@ pub struct Plant {
     wind: Wind,
     rng_wind: ChaCha8Rng,
     rng_noise: ChaCha8Rng,
+    /// Effect (j)'s ripple and its own random stream, so that the other streams draw as before.
+    ripple: rotor_gains::Ripple,
+    rng_ripple: ChaCha8Rng,
     /// Principal moments of inertia: J is diagonal in the body frame.
     inertia: Vec3,
     drag: Vec3,
@@ -102,6 +107,8 @@ impl Plant {
             wind: Wind::new(&params.wind),
             rng_wind: ChaCha8Rng::seed_from_u64(0),
             rng_noise: ChaCha8Rng::seed_from_u64(1),
+            ripple: rotor_gains::Ripple::new(&params),
+            rng_ripple: ChaCha8Rng::seed_from_u64(2),
             inertia,
             drag: Vec3::from(params.drag),
             torque_a: Vec3::from(params.torque_drag_a),
@@ -125,6 +132,8 @@ impl Plant {
         self.rng_wind = ChaCha8Rng::seed_from_u64(seed);
         self.rng_noise = ChaCha8Rng::seed_from_u64(seed ^ 0x9E37_79B9_7F4A_7C15);
         self.wind.reset(&mut self.rng_wind);
+        self.rng_ripple = ChaCha8Rng::seed_from_u64(seed ^ 0x6A09_E667_F3BC_C908);
+        self.ripple.reset(&mut self.rng_ripple);
         self.latency.reset(cmd);
         self.active_cmd = cmd;
         self.rate_loop.reset();
@@ -186,7 +195,10 @@ impl Plant {
             ),
             _ => 1.0,
         };
-        rigid_body::drag_acceleration(&r, &v_air_body, &self.drag, scale)
+        let rotor = rigid_body::drag_acceleration(&r, &v_air_body, &self.drag, scale);
+        // (l): the quadratic airframe drag, -R K |v_air| R^T v_air.
+        let k = Vec3::from(self.params.drag_quadratic);
+        rotor - r * (v_air_body.norm() * k.component_mul(&v_air_body))
     }
 
     /// The mass-normalised collective thrust acting now, including the k_h term, m/s^2.
@@ -272,6 +284,8 @@ impl Plant {
             kh: self.params.kh,
             torque_ab: self.torque_ab(),
             wind: V3::of(&self.wind.velocity()),
+            drag_quadratic: (self.params.drag_quadratic != [0.0; 3])
+                .then(|| V3::of(&Vec3::from(self.params.drag_quadratic))),
         }
     }
 
@@ -281,8 +295,9 @@ impl Plant {
     fn rotor_stages(&mut self, cmd: &RateCommand, dt: f64) -> [RotorForces; 3] {
         let tau = self.rate_loop.torque(cmd, &self.state.w, &self.inertia, dt);
         self.rotor_cmd = self.mixer.mix(self.mixer_thrust(cmd), &tau);
-        let (gain, (f_min, f_max)) = (self.thrust_gain(), self.rotor_limits());
-        let f_cmd = self.rotor_cmd.map(|f| produced_thrust(f, gain, f_min, f_max));
+        let gains = rotor_gains::rotor_gains(&self.params, self.thrust_gain(), self.t, self.ripple.now());
+        let (f_min, f_max) = self.rotor_limits();
+        let f_cmd: [f64; 4] = std::array::from_fn(|i| produced_thrust(self.rotor_cmd[i], gains[i], f_min, f_max));
         let decay = self.motors.lag().then(|| self.motors.decay(dt));
         let (model, now) = (&self.rotor_model, &self.forces_now);
         let forces = motors::stages(
@@ -319,6 +334,7 @@ impl Plant {
     /// What follows the rigid body's step: the wind, the clock, the motion-capture samples.
     fn finish_step(&mut self, dt: f64) {
         self.wind.advance(dt, &mut self.rng_wind);
+        self.ripple.advance(dt, &mut self.rng_ripple);
         self.t += dt;
         if let Some(s) = &mut self.sampled {
             s.update(&self.state, self.t, &self.params.noise, &mut self.rng_noise);

@@ -9,7 +9,7 @@ use crate::plant::mixer::MixerPair;
 use crate::plant::motors::{self, RotorModel};
 use crate::plant::rate_loop::RateLoop;
 use crate::plant::rigid_body::{self, Body, Inputs, Stage};
-use crate::plant::{Actuation, Plant, physics_steps, produced_thrust};
+use crate::plant::{Actuation, Plant, physics_steps, produced_thrust, rotor_gains};
 
 impl Plant {
     /// `a.advance(duration)` then `b.advance(duration)`, bit for bit, with both plants stepped
@@ -74,6 +74,9 @@ impl Plant {
             && other.params.actuation == Actuation::Rotors
             && self.params.rate_loop.rate_hz == other.params.rate_loop.rate_hz
             && self.torque_ab().is_some() == other.torque_ab().is_some()
+            && (self.params.drag_quadratic == [0.0; 3]) == (other.params.drag_quadratic == [0.0; 3])
+            && !rotor_gains::varying(&self.params)
+            && !rotor_gains::varying(&other.params)
     }
 }
 
