@@ -285,6 +285,15 @@ MUTANTS = [
     Mutant("random-pair-lanes", "src/trajectory/random.rs", "visit(&pair[1], s[1], c[1]);",
            "visit(&pair[1], s[0], c[0]);",
            "random trajectory: a pair's second term given the first one's sine and cosine"),
+    # Not an effect of the plant: the observation's memory (docs/observation.md, Memory).
+    Mutant("history-pushed-first", "src/env/track_env.rs",
+           "        self.memory.integrate(&now);\n",
+           "        self.memory.integrate(&now);\n        self.memory.push(&now);\n",
+           "observation history: the present taken into the history before it is shown"),
+    Mutant("integral-no-leak", "src/env/memory.rs",
+           "self.integral = decay * self.integral + dt * now.pos_err;",
+           "self.integral = self.integral + dt * now.pos_err + 0.0 * decay * now.pos_err;",
+           "observation integral: the leak exp(-dt/tau) removed"),
 ]
 # fmt: on
 

@@ -68,8 +68,8 @@ fn each_documented_table_is_the_layout_of_its_env_section() {
         let parts: Vec<_> = layout.parts().collect();
         let s = &doc.spec;
         let what = format!(
-            "docs/observation.md, the table for action_mode {:?}, attitude {:?}, horizons {:?}",
-            s.action_mode, s.attitude, s.horizons
+            "docs/observation.md, the table for action_mode {:?}, attitude {:?}, horizons {:?}, history {} x {}, integral tau {}",
+            s.action_mode, s.attitude, s.horizons, s.history_steps, s.history_stride, s.integral_tau
         );
         assert_eq!(doc.rows.len(), parts.len(), "{what}: one row per part");
         let mut index = 0;
@@ -81,10 +81,12 @@ fn each_documented_table_is_the_layout_of_its_env_section() {
         assert_eq!(doc.stated_len, Some(layout.len()), "{what}: D");
         let listed: Vec<String> = doc.rows.iter().flat_map(|r| r.2.clone()).collect();
         assert_eq!(listed, layout.names(), "{what}");
-        // "rot_* and last_action_* lie in [-1, 1]; every other element is unbounded."
+        // "rot_*, last_action_* and past<n>_action_* lie in [-1, 1]; every other element is
+        // unbounded."
         let space = layout.space();
         for (i, name) in space.names.iter().enumerate() {
-            let bounded = name.starts_with("rot_") || name.starts_with("last_action_");
+            let past_action = name.starts_with("past") && name.contains("_action_");
+            let bounded = name.starts_with("rot_") || name.starts_with("last_action_") || past_action;
             let expected = if bounded { (-1.0, 1.0) } else { (f32::NEG_INFINITY, f32::INFINITY) };
             assert_eq!((space.low[i], space.high[i]), expected, "{what}: the bounds of {name}");
         }
@@ -98,6 +100,10 @@ fn the_document_covers_the_default_and_the_6d_ctbr_layouts() {
     assert!(
         docs.iter().any(|d| d.spec.attitude == AttitudeRepr::SixD && d.spec.action_mode == ActionMode::Ctbr),
         "a table for six_d with ctbr"
+    );
+    assert!(
+        docs.iter().any(|d| d.spec.history_steps > 0 && d.spec.history_stride > 1 && d.spec.integral_tau > 0.0),
+        "a table for the memory parts: history with a stride, and the integral"
     );
     // The text says `none` has the layout of `ctbr`.
     for d in &docs {

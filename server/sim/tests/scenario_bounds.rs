@@ -92,10 +92,13 @@ fn set(text: &str, key: &str, value: toml::Value) -> String {
     toml::to_string(&table).expect("re-encodes")
 }
 
+/// The keys that take integers: their out-of-range values are the integers next to the ends.
+const INTEGER_KEYS: &[&str] = &["trajectory.terms", "env.history_steps", "env.history_stride"];
+
 /// `key` set to `x`: every element of an array key (its length from `shapes`), both ends of
 /// a randomisation range.
 fn with_value(key: &str, x: f64, shapes: &BTreeMap<String, usize>) -> String {
-    let value = if key == "trajectory.terms" {
+    let value = if INTEGER_KEYS.contains(&key) {
         toml::Value::Integer(x as i64)
     } else if key.starts_with("env.randomize.") {
         let lo = bound(key).min;
@@ -250,14 +253,14 @@ fn values_outside_every_bound_and_non_finite_values_are_refused_naming_the_key()
     let shapes = shapes();
     for b in BOUNDS {
         let below = if b.min_exclusive { b.min } else { b.min.next_down() };
-        let outside = if b.key == "trajectory.terms" {
+        let outside = if INTEGER_KEYS.contains(&b.key) {
             vec![b.min - 1.0, b.max + 1.0]
         } else {
             vec![below, b.max.next_up(), b.max * 2.0 + 1.0, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300]
         };
         for x in outside {
             let msg = refused(&with_value(b.key, x, &shapes), b.key);
-            if b.key != "trajectory.terms" && !b.key.starts_with("env.randomize.") && x.is_finite() {
+            if !INTEGER_KEYS.contains(&b.key) && !b.key.starts_with("env.randomize.") && x.is_finite() {
                 assert!(msg.contains(&b.allowed()), "{} = {x}: {msg} lacks the range `{}`", b.key, b.allowed());
             }
         }
@@ -618,7 +621,7 @@ proptest! {
         (i, x) in (0..BOUNDS.len()).prop_flat_map(|i| (Just(i), probe(BOUNDS[i])))
     ) {
         let b = BOUNDS[i];
-        prop_assume!(b.key != "trajectory.terms");
+        prop_assume!(!INTEGER_KEYS.contains(&b.key));
         let text = with_value(b.key, x, &shapes());
         let result = parse(&text);
         if !b.contains(x) {

@@ -18,7 +18,8 @@ impl Scenario {
         };
         let latency = self.env().randomize.latency.map_or(self.plant().latency, |[_, hi]| hi.max(self.plant().latency));
         let queue = crate::plant::latency_queue_bytes(latency, self.control_hz());
-        let bytes = batch_bytes_per_env(obs_len) + horizons + sinusoids + queue;
+        let memory = crate::env::memory::ObsMemory::heap_bytes(self.env());
+        let bytes = batch_bytes_per_env(obs_len) + horizons + sinusoids + queue + memory;
         ScenarioCost {
             physics_steps_per_control_step: self.physics_steps_per_control_step(),
             control_steps_per_episode: self.total_steps() as u64,

@@ -5,6 +5,7 @@ mod action;
 mod batch;
 mod cost;
 mod info;
+mod memory;
 mod observation;
 mod randomize;
 mod reward;

@@ -4,6 +4,7 @@
 //! and `docs/observation.md` is checked against it (`tests/observation_doc.rs`).
 
 use crate::control::{Estimate, RateCommand};
+use crate::env::memory::ObsMemory;
 use crate::env::spaces::BoxSpace;
 use crate::frames::Vec3;
 use crate::scenario::{ActionMode, AttitudeRepr, EnvSpec};
@@ -31,6 +32,18 @@ pub enum ObsPart {
     /// The baseline's command for the estimate shown, which a residual corrects (residual
     /// mode only): `nominal_c_cmd` (m/s^2), `nominal_w_x..z` (rad/s).
     Nominal,
+    /// What the observation `n` control steps back showed (`[env] history_steps`, one part
+    /// per entry, `n` = entry x `history_stride`): its position and velocity errors and its
+    /// last action, `past<n>_pos_err_x..z`, `past<n>_vel_err_x..z`, `past<n>_action_0..3`.
+    Past {
+        /// Entry number, 1 = the most recent.
+        entry: usize,
+        /// Control steps back.
+        steps_back: usize,
+    },
+    /// The leaky integral of the estimated position error, time constant `[env]
+    /// integral_tau`, world, m s: `pos_err_int_x..z`.
+    ErrorIntegral,
 }
 
 /// What one observation is made of.
@@ -47,6 +60,8 @@ pub(crate) struct ObsInputs<'a> {
     pub last_action: &'a [f32; 4],
     /// The baseline's command for `est`.
     pub nominal: &'a RateCommand,
+    /// The past observations and the error integral.
+    pub memory: &'a ObsMemory,
 }
 
 /// Columns of R in the observation.
@@ -61,18 +76,22 @@ impl ObsPart {
     /// Number of elements.
     pub fn width(&self) -> usize {
         match self {
-            Self::PosErr | Self::VelErr | Self::BodyRate | Self::RefAhead(_) => 3,
+            Self::PosErr | Self::VelErr | Self::BodyRate | Self::RefAhead(_) | Self::ErrorIntegral => 3,
             Self::Rotation(repr) => 3 * rotation_columns(*repr),
             Self::LastAction | Self::Nominal => 4,
+            Self::Past { .. } => 10,
         }
     }
 
     /// Lower and upper bound of every element.
-    pub fn bounds(&self) -> (f32, f32) {
+    pub fn bounds(&self) -> Vec<(f32, f32)> {
+        const FREE: (f32, f32) = (f32::NEG_INFINITY, f32::INFINITY);
         match self {
-            Self::Rotation(_) | Self::LastAction => (-1.0, 1.0),
-            Self::PosErr | Self::VelErr | Self::BodyRate | Self::RefAhead(_) | Self::Nominal => {
-                (f32::NEG_INFINITY, f32::INFINITY)
+            Self::Rotation(_) | Self::LastAction => vec![(-1.0, 1.0); self.width()],
+            // Errors are unbounded, the past action is clipped.
+            Self::Past { .. } => [vec![FREE; 6], vec![(-1.0, 1.0); 4]].concat(),
+            Self::PosErr | Self::VelErr | Self::BodyRate | Self::RefAhead(_) | Self::Nominal | Self::ErrorIntegral => {
+                vec![FREE; self.width()]
             }
         }
     }
@@ -91,6 +110,14 @@ impl ObsPart {
             Self::RefAhead(h) => axes(&format!("ref_{h:.3}s")),
             Self::LastAction => (0..4).map(|i| format!("last_action_{i}")).collect(),
             Self::Nominal => ["nominal_c_cmd", "nominal_w_x", "nominal_w_y", "nominal_w_z"].map(String::from).into(),
+            Self::Past { steps_back, .. } => {
+                let p = format!("past{steps_back}");
+                let mut names: Vec<String> = axes(&format!("{p}_pos_err"));
+                names.extend(axes(&format!("{p}_vel_err")));
+                names.extend((0..4).map(|i| format!("{p}_action_{i}")));
+                names
+            }
+            Self::ErrorIntegral => axes("pos_err_int"),
         }
     }
 
@@ -115,6 +142,13 @@ impl ObsPart {
                 w.put(x.nominal.c_cmd);
                 w.put3(&x.nominal.w_des);
             }
+            Self::Past { entry, .. } => {
+                let past = x.memory.entry(*entry);
+                w.put3(&past.pos_err);
+                w.put3(&past.vel_err);
+                past.last_action.iter().for_each(|a| w.put(f64::from(*a)));
+            }
+            Self::ErrorIntegral => w.put3(x.memory.integral()),
         }
     }
 }
@@ -158,6 +192,11 @@ impl<'a> ObsLayout<'a> {
             .chain(s.horizons.iter().map(|h| ObsPart::RefAhead(*h)))
             .chain([ObsPart::LastAction])
             .chain((s.action_mode == ActionMode::Residual).then_some(ObsPart::Nominal))
+            .chain(
+                (1..=s.history_steps)
+                    .map(move |entry| ObsPart::Past { entry, steps_back: entry * s.history_stride.max(1) }),
+            )
+            .chain((s.integral_tau > 0.0).then_some(ObsPart::ErrorIntegral))
     }
 
     /// Number of elements.
@@ -179,9 +218,10 @@ impl<'a> ObsLayout<'a> {
     pub fn space(&self) -> BoxSpace {
         let mut s = BoxSpace { low: Vec::new(), high: Vec::new(), names: Vec::new() };
         for part in self.parts() {
-            let (lo, hi) = part.bounds();
-            s.low.extend(std::iter::repeat_n(lo, part.width()));
-            s.high.extend(std::iter::repeat_n(hi, part.width()));
+            for (lo, hi) in part.bounds() {
+                s.low.push(lo);
+                s.high.push(hi);
+            }
             s.names.extend(part.names());
         }
         s
@@ -210,7 +250,10 @@ mod tests {
         for action_mode in [ActionMode::Residual, ActionMode::Ctbr, ActionMode::None] {
             for attitude in [AttitudeRepr::RotationMatrix, AttitudeRepr::SixD] {
                 for horizons in [vec![], vec![0.1, 0.3, 0.6], vec![0.05, 1.25]] {
-                    out.push(EnvSpec { action_mode, attitude, horizons, ..EnvSpec::default() });
+                    out.push(EnvSpec { action_mode, attitude, horizons: horizons.clone(), ..EnvSpec::default() });
+                    let memory =
+                        EnvSpec { history_steps: 3, history_stride: 2, integral_tau: 1.0, ..EnvSpec::default() };
+                    out.push(EnvSpec { action_mode, attitude, horizons, ..memory });
                 }
             }
         }
@@ -229,6 +272,15 @@ mod tests {
             w: Vec3::new(0.4, 0.5, 0.6),
         };
         let nominal = RateCommand { c_cmd: 9.0, w_des: Vec3::new(0.1, 0.2, 0.3), w_dot_des: Vec3::zeros() };
+        let memory_spec = EnvSpec { history_steps: 3, history_stride: 2, integral_tau: 1.0, ..EnvSpec::default() };
+        let mut memory = ObsMemory::new(&memory_spec, 0.02);
+        let now = crate::env::memory::Snapshot {
+            pos_err: Vec3::new(0.1, 0.2, 0.3),
+            vel_err: Vec3::new(1.0, 2.0, 3.0),
+            last_action: [0.25, -0.5, 0.75, -1.0],
+        };
+        memory.start(&now);
+        memory.integrate(&now);
         let x = ObsInputs {
             est: &est,
             flat: &reference.sample(0.5),
@@ -236,6 +288,7 @@ mod tests {
             t: 0.5,
             last_action: &[0.25, -0.5, 0.75, -1.0],
             nominal: &nominal,
+            memory: &memory,
         };
         for spec in specs() {
             let layout = ObsLayout::new(&spec);
@@ -249,6 +302,7 @@ mod tests {
             assert!(obs.iter().all(|v| v.is_finite()), "{spec:?}: {obs:?}");
             for part in layout.parts() {
                 assert_eq!(part.names().len(), part.width(), "{part:?}");
+                assert_eq!(part.bounds().len(), part.width(), "{part:?}");
                 let mut out = vec![f32::NAN; part.width()];
                 let mut w = Cursor { obs: &mut out, k: 0 };
                 part.write(&x, &mut w);
@@ -264,5 +318,17 @@ mod tests {
         assert_eq!(ObsLayout::new(&default).len(), 35);
         let small = EnvSpec { attitude: AttitudeRepr::SixD, action_mode: ActionMode::Ctbr, ..EnvSpec::default() };
         assert_eq!(ObsLayout::new(&small).len(), 28);
+    }
+
+    #[test]
+    fn history_adds_ten_values_an_entry_after_the_defaults_and_the_integral_three() {
+        let spec = EnvSpec { history_steps: 4, history_stride: 5, integral_tau: 2.0, ..EnvSpec::default() };
+        let layout = ObsLayout::new(&spec);
+        assert_eq!(layout.len(), 35 + 40 + 3);
+        let names = layout.names();
+        assert_eq!(names[..35], ObsLayout::new(&EnvSpec::default()).names()[..]);
+        assert_eq!(names[35], "past5_pos_err_x");
+        assert_eq!(names[35 + 30 + 9], "past20_action_3");
+        assert_eq!(names[75..], ["pos_err_int_x", "pos_err_int_y", "pos_err_int_z"]);
     }
 }

@@ -10,6 +10,7 @@ use rand_chacha::ChaCha8Rng;
 use crate::control::{ControlOutput, RateCommand};
 use crate::env::action::action_space;
 use crate::env::info::{self, StepInfo};
+use crate::env::memory::{ObsMemory, Snapshot};
 use crate::env::observation::{ObsInputs, ObsLayout, observation_space};
 use crate::env::spaces::BoxSpace;
 use crate::env::{action, randomize, reward};
@@ -45,6 +46,8 @@ pub struct TrackEnv {
     obs_len: usize,
     last_record: Option<StepRecord>,
     last_reward: f32,
+    /// The past observations and error integral (`[env] history_steps`, `integral_tau`).
+    memory: ObsMemory,
 }
 
 impl TrackEnv {
@@ -53,7 +56,9 @@ impl TrackEnv {
     pub fn new(scenario: Arc<Scenario>, seed: u64) -> Self {
         let spec = scenario.env().clone();
         let obs_len = ObsLayout::new(&spec).len();
+        let memory = ObsMemory::new(&spec, 1.0 / scenario.control_hz());
         Self {
+            memory,
             flight: scenario.flight(),
             max_steps: scenario.total_steps(),
             rng: ChaCha8Rng::seed_from_u64(seed),
@@ -115,7 +120,7 @@ impl TrackEnv {
         self.last_action = [0.0; 4];
         self.steps = 0;
         let flat = self.flight.reference_now();
-        self.observe(&flat, obs);
+        self.observe(&flat, obs, true);
         StepInfo::now(&self.flight, &flat)
     }
 
@@ -165,7 +170,7 @@ impl TrackEnv {
         let reward = reward::reward(w, self.flight.plant().state(), &flat, &a, &self.last_action, terminated) as f32;
         self.last_action = a;
         self.last_reward = reward;
-        self.observe(&flat, obs);
+        self.observe(&flat, obs, false);
         StepResult {
             reward,
             terminated,
@@ -175,10 +180,15 @@ impl TrackEnv {
     }
 
     /// Draws the estimate and the nominal command, and writes the observation; `flat` is the
-    /// reference now.
-    fn observe(&mut self, flat: &FlatOutput, obs: &mut [f32]) {
+    /// reference now, `first` says it is an episode's first observation.
+    fn observe(&mut self, flat: &FlatOutput, obs: &mut [f32], first: bool) {
         let (est, nominal) = self.flight.observe();
         self.pending = Some(nominal);
+        let now = Snapshot { pos_err: est.p - flat.p, vel_err: est.v - flat.v, last_action: self.last_action };
+        if first {
+            self.memory.start(&now);
+        }
+        self.memory.integrate(&now);
         let inputs = ObsInputs {
             est: &est,
             flat,
@@ -186,8 +196,10 @@ impl TrackEnv {
             t: self.flight.time(),
             last_action: &self.last_action,
             nominal: &nominal.command,
+            memory: &self.memory,
         };
         ObsLayout::new(&self.spec).write(&inputs, obs);
+        self.memory.push(&now);
     }
 
     /// The record of the last step taken (state and command at its start) and its reward;

@@ -266,6 +266,12 @@ pub(crate) const MAX_POSITION_ERROR: Bound = Bound::above("crash.max_position_er
 
 // [env]
 pub(crate) const HORIZON: Bound = Bound::closed("env.horizons", "a look-ahead time", "s", 0.0, 10.0);
+// Each history entry adds ten values to the observation and one snapshot per stride step to
+// the env's memory, so both have caps; 55 control steps are one second at the default rate.
+pub(crate) const HISTORY_STEPS: Bound = Bound::closed("env.history_steps", "a number of entries", "", 0.0, 32.0);
+pub(crate) const HISTORY_STRIDE: Bound =
+    Bound::closed("env.history_stride", "a number of control steps", "", 1.0, 55.0);
+pub(crate) const INTEGRAL_TAU: Bound = Bound::closed("env.integral_tau", "a time constant", "s", 0.0, 100.0);
 pub(crate) const RESIDUAL_COLLECTIVE: Bound = Bound::closed("env.residual.collective", "a bound", "m/s^2", 0.0, 100.0);
 pub(crate) const RESIDUAL_RATES: Bound = Bound::closed("env.residual.rates", "a bound", "rad/s", 0.0, 100.0);
 pub(crate) const CTBR_RATES: Bound = Bound::above("env.ctbr.rates", "a limit", "rad/s", 0.0, 100.0);
@@ -369,6 +375,9 @@ pub const BOUNDS: &[Bound] = &[
     BOX_MAX,
     MAX_POSITION_ERROR,
     HORIZON,
+    HISTORY_STEPS,
+    HISTORY_STRIDE,
+    INTEGRAL_TAU,
     RESIDUAL_COLLECTIVE,
     RESIDUAL_RATES,
     CTBR_RATES,

@@ -20,7 +20,8 @@ pub struct ScenarioCost {
     /// [`CONTROL_STEPS_PER_EPISODE`](super::bounds::CONTROL_STEPS_PER_EPISODE).
     pub control_steps_per_episode: u64,
     /// Bytes one env holds while it lives, an estimate that errs high: its `TrackEnv` with
-    /// the flight and plant inline, its copy of the observation horizons, the sinusoids of a
+    /// the flight and plant inline, its copy of the observation horizons, its observation
+    /// memory (`[env] history_steps`), the sinusoids of a
     /// random trajectory, the latency queue at its largest (the randomised latency's top
     /// included), and its rows of the batch's output buffers. Not counted: the scenario
     /// itself, which all envs of a batch share, and the allocator's own overhead.

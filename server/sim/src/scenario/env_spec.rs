@@ -116,6 +116,16 @@ pub struct EnvSpec {
     pub attitude: AttitudeRepr,
     /// Look-ahead times of the reference samples in the observation, s.
     pub horizons: Vec<f64>,
+    /// Past observations shown besides the current one (position and velocity errors and
+    /// the last action), `history_stride` control steps apart; 0 (the default) shows none.
+    #[serde(deserialize_with = "history_steps")]
+    pub history_steps: usize,
+    /// Control steps between two entries of the history; 1 shows every step.
+    #[serde(deserialize_with = "history_stride")]
+    pub history_stride: usize,
+    /// Time constant tau (s) of the leaky integral of the position error in the
+    /// observation; 0 (the default) leaves it out.
+    pub integral_tau: f64,
     /// Residual action bounds.
     pub residual: ResidualBounds,
     /// Direct action limits.
@@ -126,12 +136,30 @@ pub struct EnvSpec {
     pub randomize: Randomize,
 }
 
+/// A count from any TOML integer, so that a negative one is refused with the key's range
+/// (serde's own error says only `expected usize`). The range is checked later, in `validate`.
+fn count<'de, D: serde::Deserializer<'de>>(d: D, bound: &b::Bound) -> Result<usize, D::Error> {
+    let n = i64::deserialize(d)?;
+    usize::try_from(n).map_err(|_| serde::de::Error::custom(format!("`{}` = {n}: {}", bound.key, bound.allowed())))
+}
+
+fn history_steps<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+    count(d, &b::HISTORY_STEPS)
+}
+
+fn history_stride<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+    count(d, &b::HISTORY_STRIDE)
+}
+
 impl Default for EnvSpec {
     fn default() -> Self {
         Self {
             action_mode: ActionMode::Residual,
             attitude: AttitudeRepr::RotationMatrix,
             horizons: vec![0.1, 0.3, 0.6],
+            history_steps: 0,
+            history_stride: 1,
+            integral_tau: 0.0,
             residual: ResidualBounds::default(),
             ctbr: CtbrLimits::default(),
             reward: RewardWeights::default(),
@@ -160,6 +188,9 @@ impl EnvSpec {
     pub(crate) fn validate(&self) -> Result<(), Invalid> {
         b::HORIZON_COUNT.check_len(self.horizons.len())?;
         b::HORIZON.check_each(&self.horizons)?;
+        b::HISTORY_STEPS.check(self.history_steps as f64)?;
+        b::HISTORY_STRIDE.check(self.history_stride as f64)?;
+        b::INTEGRAL_TAU.check(self.integral_tau)?;
         b::RESIDUAL_COLLECTIVE.check(self.residual.collective)?;
         b::RESIDUAL_RATES.check_each(&self.residual.rates)?;
         b::CTBR_RATES.check_each(&self.ctbr.rates)?;
