@@ -11,8 +11,12 @@ result.to_csv("compare.csv"); result.to_json("compare.json"); result.plot("compa
 Or from a shell: ``python -m quadzen.compare --help``.
 
 A policy is a baseline name (``"no-drag"``, ``"drag-aware"``), the path of a stable-baselines3
-model (``"name=path"`` names it), a ``(name, callable)`` pair whose callable maps observations
-(N x D float32) to actions (N x 4), or a ``Policy``. Every policy flies every scenario once per
+model or of a ``.toml`` file with a ``[controller]`` table (a tuned baseline, flown alone)
+(``"name=path"`` names it), a ``(name, callable)`` pair whose callable maps observations
+(N x D float32) to actions (N x 4), or a ``Policy``. ``"name=a/model.zip,b/model.zip"`` flies
+several models of one policy (one per training seed, say) and adds a row that aggregates
+them, with the spread across evaluation seeds and across the models
+(``quadzen.compare.aggregate``). Every policy flies every scenario once per
 seed, with the same seeds, so each sees the same trajectories, gusts and noise. The table
 gives, per policy and scenario, the mean and 95 % interval across seeds of E_a, max |E_p| and
 std |E_p| (P Table I), the crash rate and the control effort.
@@ -26,7 +30,17 @@ from pathlib import Path
 from typing import Any
 
 from quadzen._transport import DEFAULT_ENDPOINT, DEFAULT_SERVER_ID, Connection, acquire_shared, release_shared
-from quadzen.compare.policies import ActFn, Policy, PolicyError, baseline, from_callable, from_sb3, resolve
+from quadzen.compare.aggregate import AcrossModels
+from quadzen.compare.policies import (
+    ActFn,
+    Policy,
+    PolicyError,
+    baseline,
+    from_callable,
+    from_controller,
+    from_sb3,
+    resolve_all,
+)
 from quadzen.compare.recording import Recording
 from quadzen.compare.report import Comparison, Row
 from quadzen.compare.rollout import FlightLog, fly
@@ -36,6 +50,7 @@ from quadzen.compare.stats import Interval
 _RUN_NAME = re.compile(r"(?!reference$)[A-Za-z0-9_.-]{1,64}")
 
 __all__ = [
+    "AcrossModels",
     "Comparison",
     "FlightLog",
     "Interval",
@@ -45,6 +60,7 @@ __all__ = [
     "baseline",
     "compare",
     "from_callable",
+    "from_controller",
     "from_sb3",
 ]
 
@@ -69,10 +85,16 @@ def compare(
     with the first seed's flight of every policy, each policy a ``<run>`` (docs/viewer.md).
     Without ``endpoint`` or ``connection`` a local server is used, started if none answers.
     """
-    resolved = [resolve(p) for p in policies]
+    resolved = [p for spec in policies for p in resolve_all(spec)]
+    groups: dict[str, list[str]] = {}
+    for p in resolved:
+        if p.group is not None:
+            groups.setdefault(p.group, []).append(p.name)
     names = [p.name for p in resolved]
-    if len(set(names)) != len(names):
-        raise PolicyError(f"policy names must differ; got {names} (name them with 'name=path')")
+    if len(set(names + list(groups))) != len(names) + len(groups):
+        raise PolicyError(
+            f"policy names must differ; got {names + list(groups)} (name them with 'name=path')"
+        )
     if rerun is not None and (bad := [n for n in names if not _RUN_NAME.fullmatch(n)]):
         raise PolicyError(f"policy names {bad} cannot name rerun runs: use 1 to 64 of A-Z a-z 0-9 _ . -")
     seed_list = [int(s) for s in seeds]
@@ -96,7 +118,7 @@ def compare(
                     overrides=overrides,
                     recording=recording,
                 )
-        result = Comparison(flights, seed_list, reference if reference in names else None)
+        result = Comparison(flights, seed_list, reference if reference in names else None, groups)
         if recording is not None:
             recording.finish(result.scenarios)
     finally:

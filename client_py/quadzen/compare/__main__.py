@@ -32,7 +32,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--policy",
         action="append",
-        help="no-drag, drag-aware, an SB3 model file, or NAME=FILE (repeat; default: the two baselines)",
+        help="no-drag, drag-aware, an SB3 model file, a .toml file with a [controller] table (flown "
+        "alone), or NAME=FILE; NAME=A.zip,B.zip,... aggregates several models of one policy "
+        "(repeat; default: the two baselines)",
     )
     parser.add_argument(
         "--scenario", action="append", help="a built-in name or a .toml file (repeat; default: train_random)"

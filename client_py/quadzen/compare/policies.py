@@ -1,9 +1,11 @@
-"""What flies in a comparison: the flatness baselines, SB3 model files and Python callables."""
+"""What flies in a comparison: the flatness baselines, tuned ``[controller]`` tables, SB3 model
+files (one, or several models of one policy) and Python callables."""
 
 from __future__ import annotations
 
 import json
 import pickle
+import sys
 import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
@@ -12,6 +14,11 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # the `compare` extra installs tomli there
+    import tomli as tomllib
 
 Observations = npt.NDArray[np.float32]
 Actions = npt.NDArray[np.float32]
@@ -35,6 +42,9 @@ class Policy:
     overrides: Mapping[str, Any] = field(default_factory=dict)
     act: ActFn | None = None
     observation_dim: int | None = None
+    #: The policy this one is a model of, when several models (training seeds) of one policy
+    #: are compared together and aggregated (``name=run0/model.zip,run1/model.zip``).
+    group: str | None = None
 
     def actions(self, obs: Observations) -> Actions:
         """Calls ``act`` and checks its answer: shape (N, 4) and finite."""
@@ -64,6 +74,32 @@ def baseline(variant: str) -> Policy:
         raise PolicyError(f"unknown baseline {variant!r}; expected one of {', '.join(BASELINES)}")
     overrides = {"controller": {"variant": "no-drag"}} if variant == "no-drag" else {}
     return Policy(name=variant, action_mode="none", overrides=overrides)
+
+
+def read_controller(path: str | Path) -> dict[str, Any]:
+    """The ``[controller]`` table of a TOML file (``quadzen tune --out`` or ``identify
+    --out`` writes one), as scenario overrides take it."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise PolicyError(f"controller file {path}: {e.strerror or e}") from e
+    except tomllib.TOMLDecodeError as e:
+        raise PolicyError(f"controller file {path}: not TOML ({e})") from e
+    table = data.get("controller")
+    if not isinstance(table, dict) or not table:
+        raise PolicyError(
+            f"controller file {path}: no [controller] table; expected the output of `quadzen tune --out`"
+        )
+    return table
+
+
+def from_controller(path: str | Path, name: str | None = None) -> Policy:
+    """The flatness controller alone, with the ``[controller]`` table of the TOML file at
+    ``path`` laid over each scenario's (a tuned baseline: ``tuned=FILE.toml``)."""
+    path = Path(path)
+    table = read_controller(path)
+    return Policy(name=name or path.stem, action_mode="none", overrides={"controller": table})
 
 
 def from_callable(name: str, fn: ActFn, action_mode: str = "residual") -> Policy:
@@ -98,14 +134,20 @@ def _algorithm(config: Mapping[str, Any], path: Path) -> Any:
     return cls
 
 
-def _own_overrides(config: Mapping[str, Any]) -> dict[str, Any]:
+def _own_overrides(config: Mapping[str, Any], path: Path) -> dict[str, Any]:
     """What of the training overrides belongs to the policy, not to the test: the controller
-    it corrects and its env interface (action bounds, observation), without the training
-    distribution (``[env.randomize]``). Plant, trajectory and run stay the scenario's."""
+    it corrects and its env interface (action bounds, observation memory), without the
+    training distribution (``[env.randomize]``). Plant, trajectory and run stay the
+    scenario's. A ``controller_file`` without a ``controller`` override is read (relative to
+    the config's folder, then to the working directory)."""
     overrides = config.get("overrides") or {}
     own: dict[str, Any] = {}
     if "controller" in overrides:
         own["controller"] = overrides["controller"]
+    elif config.get("controller_file"):
+        file = Path(str(config["controller_file"]))
+        beside = path.parent / file
+        own["controller"] = read_controller(beside if beside.is_file() else file)
     env = {k: v for k, v in (overrides.get("env") or {}).items() if k != "randomize"}
     if env:
         own["env"] = env
@@ -170,13 +212,24 @@ def from_sb3(path: str | Path, name: str | None = None, deterministic: bool = Tr
     label = name or (path.parent.name if path.stem == "model" and path.parent.name else path.stem)
     mode = str(config.get("action_mode", "residual"))
     return Policy(
-        name=label, action_mode=mode, overrides=_own_overrides(config), act=act, observation_dim=int(shape[0])
+        name=label,
+        action_mode=mode,
+        overrides=_own_overrides(config, path),
+        act=act,
+        observation_dim=int(shape[0]),
     )
+
+
+def _from_file(path: str, name: str | None) -> Policy:
+    """A ``.toml`` controller table or an SB3 model file."""
+    if path.endswith(".toml"):
+        return from_controller(path, name=name)
+    return from_sb3(path, name=name)
 
 
 def resolve(spec: str | Policy | tuple[str, ActFn]) -> Policy:
     """A policy from what a user wrote: a ``Policy``, ``(name, callable)``, a baseline name,
-    a model path, or ``name=path``."""
+    a model path or a ``.toml`` controller file, or ``name=`` one of those."""
     if isinstance(spec, Policy):
         return spec
     if isinstance(spec, tuple):
@@ -187,5 +240,19 @@ def resolve(spec: str | Policy | tuple[str, ActFn]) -> Policy:
     if sep:
         if path in BASELINES:
             return replace(baseline(path), name=name)
-        return from_sb3(path, name=name)
-    return from_sb3(spec)
+        return _from_file(path, name)
+    return _from_file(spec, None)
+
+
+def resolve_all(spec: str | Policy | tuple[str, ActFn]) -> list[Policy]:
+    """As ``resolve``, and ``name=a/model.zip,b/model.zip,...``: several models of one policy
+    (e.g. one per training seed), named ``name.0``, ``name.1``, ... in the order given, each
+    flown on the controller its own ``config.json`` names, and aggregated as ``name``."""
+    if isinstance(spec, str):
+        name, sep, paths = spec.partition("=")
+        files = [p.strip() for p in paths.split(",")] if sep else []
+        if len(files) > 1:
+            if any(not f for f in files):
+                raise PolicyError(f"policy {spec!r}: an empty model path in the comma-separated list")
+            return [replace(_from_file(f, f"{name}.{i}"), group=name) for i, f in enumerate(files)]
+    return [resolve(spec)]

@@ -6,13 +6,14 @@ from __future__ import annotations
 import csv
 import itertools
 import json
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from quadzen.compare.aggregate import AcrossModels, aggregate
 from quadzen.compare.metrics import COLUMNS, TRACKING, FlightMetrics
 from quadzen.compare.rollout import FlightLog
 from quadzen.compare.stats import Interval, mean_interval, rate_interval
@@ -21,21 +22,28 @@ from quadzen.compare.stats import Interval, mean_interval, rate_interval
 @dataclass(frozen=True)
 class Row:
     """One policy on one scenario across the seeds. ``vs_reference``: the paired per-seed
-    change of E_a against the reference policy, in percent (None for the reference itself)."""
+    change of E_a against the reference policy, in percent (None for the reference itself).
+    ``models``: for the aggregate of several models of one policy, the spread across them
+    (``quadzen.compare.aggregate``); its ``metrics`` are then across the evaluation seeds of
+    the per-seed mean over the models."""
 
     policy: str
     scenario: str
     metrics: dict[str, Interval]
     vs_reference: Interval | None
+    models: AcrossModels | None = None
 
 
 @dataclass
 class Comparison:
-    """Every flight of a comparison, and the summaries drawn from them."""
+    """Every flight of a comparison, and the summaries drawn from them. ``groups`` maps the
+    name of a policy flown as several models to its models' names (``name.0``, ...): each
+    model has its row, and the group a row of its own after them."""
 
     flights: list[FlightLog]
     seeds: list[int]
     reference: str | None = "drag-aware"
+    groups: Mapping[str, list[str]] = field(default_factory=dict)
 
     @property
     def policies(self) -> list[str]:
@@ -71,6 +79,13 @@ class Comparison:
                         [100.0 * (m.e_a / r.e_a - 1.0) for m, r in pairs if np.isfinite(m.e_a + r.e_a)]
                     )
                 rows.append(Row(policy, scenario, summary, vs))
+                group = next((g for g, ms in self.groups.items() if ms and ms[-1] == policy), None)
+                if group is not None:
+                    members = self.groups[group]
+                    metrics, vs, models = aggregate(
+                        members, [self.metrics(m, scenario) for m in members], ref
+                    )
+                    rows.append(Row(group, scenario, metrics, vs, models))
         return rows
 
     def _cells(self, row: Row) -> list[str]:
@@ -85,12 +100,26 @@ class Comparison:
         if self.reference is not None:
             vs = row.vs_reference
             cells.append("" if vs is None else "—" if vs.n == 0 else f"{vs:+.1f}")
+        if self.groups:
+            across = row.models
+            cells.append("" if across is None else _spread_cell(across.e_a, across.e_a_range, ".2f"))
+            if self.reference is not None:
+                vs_cell = (
+                    ""
+                    if across is None or across.vs_reference is None or across.vs_range is None
+                    else _spread_cell(across.vs_reference, across.vs_range, "+.1f")
+                )
+                cells.append(vs_cell)
         return cells
 
     def _headers(self) -> list[str]:
         headers = ["scenario", "policy"] + [f"{h} [{u}]" if u != "-" else h for _, h, u in COLUMNS]
         if self.reference is not None:
             headers.append(f"E_a vs {self.reference} [%]")
+        if self.groups:
+            headers.append("E_a across models [cm]")
+            if self.reference is not None:
+                headers.append(f"E_a vs {self.reference} across models [%]")
         return headers
 
     def table(self) -> str:
@@ -99,6 +128,12 @@ class Comparison:
             f"({len(self.seeds)} seeds each; ± is the 95 % interval; errors over the flights that did not "
             "crash, after the warm-up; crashes: crashed/flown)"
         )
+        if self.groups:
+            note += (
+                "\n(an aggregate of several models: its columns are across the evaluation seeds of the "
+                "per-seed mean over the models; 'across models' is across the models' own means, "
+                "with the lowest and highest model in parentheses)"
+            )
         return _aligned([self._headers()] + [self._cells(r) for r in self.rows()], note)
 
     def markdown(self) -> str:
@@ -119,6 +154,10 @@ class Comparison:
             head = ["scenario", "policy", "seeds"]
             for key, _, _ in (*COLUMNS, ("e_a_vs_reference_pct", "", "")):
                 head += [f"{key}_mean", f"{key}_lo", f"{key}_hi"]
+            if self.groups:
+                head.append("models")
+                for key in ("e_a_models", "e_a_vs_reference_pct_models"):
+                    head += [f"{key}_{s}" for s in ("mean", "lo", "hi", "min", "max")]
             w.writerow(head)
             for r in self.rows():
                 cells: list[Any] = [r.scenario, r.policy, len(self.seeds)]
@@ -127,12 +166,32 @@ class Comparison:
                     cells += [_cell(i.mean), _cell(i.lo), _cell(i.hi)]
                 v = r.vs_reference
                 cells += ["", "", ""] if v is None else [_cell(v.mean), _cell(v.lo), _cell(v.hi)]
+                if self.groups:
+                    m = r.models
+                    cells.append("" if m is None else len(m.members))
+                    spreads: list[tuple[Interval | None, tuple[float, float] | None]] = (
+                        [(None, None), (None, None)]
+                        if m is None
+                        else [(m.e_a, m.e_a_range), (m.vs_reference, m.vs_range)]
+                    )
+                    for iv, rng in spreads:
+                        if iv is None or rng is None:
+                            cells += [""] * 5
+                        else:
+                            cells += [
+                                _cell(iv.mean),
+                                _cell(iv.lo),
+                                _cell(iv.hi),
+                                _cell(rng[0]),
+                                _cell(rng[1]),
+                            ]
                 w.writerow(cells)
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "seeds": self.seeds,
             "reference": self.reference,
+            "groups": {g: list(ms) for g, ms in self.groups.items()},
             "units": {key: unit for key, _, unit in COLUMNS},
             "rows": [
                 {
@@ -140,6 +199,7 @@ class Comparison:
                     "scenario": r.scenario,
                     **{k: _json(asdict(v)) for k, v in r.metrics.items()},
                     "e_a_vs_reference_pct": None if r.vs_reference is None else _json(asdict(r.vs_reference)),
+                    "models": None if r.models is None else _models_json(r.models),
                 }
                 for r in self.rows()
             ],
@@ -197,6 +257,25 @@ def _aligned(lines: list[list[str]], note: str) -> str:
     out = ["  ".join(c.ljust(w) for c, w in zip(line, widths, strict=True)).rstrip() for line in lines]
     out.insert(1, "  ".join("-" * w for w in widths))
     return "\n".join(out) + "\n" + note + "\n"
+
+
+def _spread_cell(iv: Interval, rng: tuple[float, float], spec: str) -> str:
+    """``mean ± half (lowest to highest)`` of a spread across models."""
+    if iv.n == 0:
+        return "—"
+    return f"{iv:{spec}} ({rng[0]:{spec}} to {rng[1]:{spec}})"
+
+
+def _models_json(m: AcrossModels) -> dict[str, Any]:
+    return {
+        "members": m.members,
+        "e_a": _json(asdict(m.e_a)),
+        "e_a_range": [None if np.isnan(x) else x for x in m.e_a_range],
+        "e_a_vs_reference_pct": None if m.vs_reference is None else _json(asdict(m.vs_reference)),
+        "e_a_vs_reference_pct_range": None
+        if m.vs_range is None
+        else [None if np.isnan(x) else x for x in m.vs_range],
+    }
 
 
 def _cell(x: float) -> float | str:
