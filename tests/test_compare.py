@@ -138,3 +138,31 @@ def test_a_merged_recording_carries_the_servers_layout_of_every_scene(
     # Each handle's blueprint shows its own scene; one blueprint (the merged layout) shows both.
     blueprints = printed.stdout.split("BlueprintActivationCommand")
     assert any("3D: hover" in b and "3D: circle" in b for b in blueprints), "no blueprint shows both scenes"
+
+
+def test_a_tuned_table_flies_alone_and_a_model_list_aggregates(
+    conn: quadzen.Connection, tmp_path: Path
+) -> None:
+    """A [controller] table with the default gains is the drag-aware baseline bit for bit, a
+    stiffer one is not; two models of one policy get their rows and one aggregate."""
+    same = tmp_path / "same.toml"
+    same.write_text("[controller]\ngains = { kp_xy = 10.0, kd_xy = 4.0, kp_z = 15.0, kd_z = 6.0 }\n")
+    stiff = tmp_path / "stiff.toml"
+    stiff.write_text("[controller]\ngains = { kp_xy = 30.0, kd_xy = 6.0 }\n")
+    policies = ["drag-aware", f"same={same}", f"stiff={stiff}", f"pair={same},{stiff}"]
+    result = compare(policies, ["train_random"], [5, 6], connection=conn, reference="same")
+    flights = {(f.policy, f.seed): f for f in result.flights}
+    for seed in (5, 6):
+        assert np.array_equal(flights[("same", seed)].e_p, flights[("drag-aware", seed)].e_p)
+        assert not np.array_equal(flights[("stiff", seed)].e_p, flights[("drag-aware", seed)].e_p)
+        # A model of a list flies as the same file alone.
+        assert np.array_equal(flights[("pair.1", seed)].e_p, flights[("stiff", seed)].e_p)
+    rows = {r.policy: r for r in result.rows()}
+    assert list(rows) == ["drag-aware", "same", "stiff", "pair.0", "pair.1", "pair"]
+    pair = rows["pair"]
+    assert pair.models is not None and pair.models.members == ["pair.0", "pair.1"]
+    stiff_vs, pair_vs = rows["stiff"].vs_reference, pair.vs_reference
+    assert stiff_vs is not None and pair_vs is not None and pair.models.vs_range is not None
+    # pair.0 is the reference itself (0 %), pair.1 is stiff: the aggregate is their mean.
+    assert pair.models.vs_range == pytest.approx((min(0.0, stiff_vs.mean), max(0.0, stiff_vs.mean)))
+    assert pair_vs.mean == pytest.approx(stiff_vs.mean / 2)
