@@ -285,6 +285,9 @@ def main() -> None:
     )
     parser.add_argument("--max-minutes", type=float, default=None, help="stop after this much training time")
     parser.add_argument(
+        "--torch-threads", type=int, default=None, help="torch's CPU threads (default: torch's own choice)"
+    )
+    parser.add_argument(
         "--hyperparameters",
         type=json.loads,
         default=None,
@@ -292,6 +295,9 @@ def main() -> None:
     )
     parser.add_argument("--endpoint", default=None, help="a running server (default: start one)")
     args = parser.parse_args()
+    if args.torch_threads is not None:
+        # On a shared machine one thread per process avoids oversubscribing the cores.
+        torch.set_num_threads(args.torch_threads)
     try:
         overrides = policy_overrides(
             args.overrides,
