@@ -24,10 +24,17 @@ all: build
 build:
 	$(CARGO) build --release --locked -p quadzen
 
-# The comparison of docs/results.md: held-out seeds of the training distribution, and the
-# paper's circle and lemniscate at 4 m/s on the training plant.
-COMPARE_ARGS := --policy no-drag --policy drag-aware --policy residual=docs/results/residual/model.zip \
+# The comparison of docs/results.md: the flatness controller without and with drag
+# compensation, the tuned controller (quadzen tune, training seeds only) and the residual
+# trained on it, on held-out seeds of the training distribution and the paper's circle and
+# lemniscate at 4 m/s on the training plant; "E_a vs" is against the tuned controller.
+TUNED := docs/results/tuned/controller.toml
+COMPARE_ARGS := --policy no-drag --policy drag-aware --policy tuned=$(TUNED) \
+	--policy residual=docs/results/residual/model.zip --reference tuned \
 	--scenario train_random --scenario circle_gusts --scenario lemniscate_gusts --seeds 1000-1019
+# The training recipe of docs/results.md (without its seed, output and time budget).
+TRAIN_ARGS := --controller $(TUNED) --history 4 --history-stride 3 --integral-tau 2.0 --fast-trajectories \
+	--num-envs 128 --torch-threads 1 --hyperparameters '{"n_steps": 64}'
 DEMO_OUT ?= out/demo
 
 demo: build py-env
@@ -37,10 +44,10 @@ demo: build py-env
 	@echo "== Speed ramp on the circle, 0 to 5 m/s in 30 s (P Fig. 6) =="
 	$(BIN) eval --scenario circle_ramp
 	@echo
-	@echo "== A short residual training run (PPO, 50k steps; docs/results.md trains 2M) =="
-	$(VPY) client_py/examples/train_residual.py --steps 50000 --seed 0 --num-envs 16 --out $(DEMO_OUT)/residual_short
+	@echo "== A short residual training run on the tuned controller (PPO, 50k steps; docs/results.md trains 9 minutes) =="
+	$(VPY) client_py/examples/train_residual.py --steps 50000 --seed 0 $(TRAIN_ARGS) --out $(DEMO_OUT)/residual_short
 	@echo
-	@echo "== The trained residual of docs/results.md against the flatness baselines =="
+	@echo "== The trained residual of docs/results.md against the flatness baselines, the tuned one included =="
 	$(VPY) -m quadzen.compare $(COMPARE_ARGS) --out $(DEMO_OUT) --rerun $(DEMO_OUT)/compare.rrd
 	@echo "Open the flights with: $(VENV)/bin/rerun $(DEMO_OUT)/compare.rrd"
 
