@@ -1,7 +1,11 @@
-"""The learned residuals against a retuned flatness controller (docs/results.md).
+"""The learned residuals against a retuned flatness controller (docs/results.md, "Earlier
+results"; ``python -m quadzen.compare --policy tuned=FILE.toml`` now does this for any table).
 
-    python client_py/examples/compare_retuned.py --policy residual=docs/results/residual/model.zip \
+    python client_py/examples/compare_retuned.py --policy residual=issue6/model.zip \
         --policy residual-k35=runs/residual_k35/model.zip --out docs/results/retuned
+
+``issue6/`` is the issue-6 model, ``git show f7c277c:docs/results/residual/model.zip`` (with
+its ``config.json`` and ``vecnormalize.pkl``).
 
 A baseline is any ``quadzen.compare.Policy``: here the drag-aware controller with stiffer
 position gains, (k_p, k_d) = (35, 6) on every axis, the best stable pair of a sweep on the
