@@ -358,6 +358,15 @@ MUTANTS = [
     Mutant("integral-unclamped", "src/control/integral.rs",
            "clamp(a + ki * clamp(e, e_max) * dt, a_max)", "a + ki * clamp(e, e_max) * dt",
            "integral term: no anti-windup clamp on its state"),
+    # Not an effect of the plant: the observation's memory (docs/observation.md, Memory).
+    Mutant("obs-history-pushed-first", "src/env/track_env.rs",
+           "        self.memory.integrate(&now);\n",
+           "        self.memory.integrate(&now);\n        self.memory.push(&now);\n",
+           "observation history: the present taken into the history before it is shown"),
+    Mutant("obs-integral-no-leak", "src/env/memory.rs",
+           "self.integral = decay * self.integral + dt * now.pos_err;",
+           "self.integral = self.integral + dt * now.pos_err + 0.0 * decay * now.pos_err;",
+           "observation integral: the leak exp(-dt/tau) removed"),
 ]
 # fmt: on
 
