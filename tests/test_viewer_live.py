@@ -408,7 +408,10 @@ def test_a_viewer_started_by_a_script_ends_with_it(
 ) -> None:
     viewer = _run_owner(tmp_path, server, how, owner_env)
     wait_until("the viewer to end with the script", lambda: not _alive(viewer), timeout=10)
-    assert not _viewer._listening(int(owner_env["QUADZEN_VIEWER_PORT"]))
+    # The group's SIGTERM reaches rerun's own processes too, which may close their port a
+    # moment after the process we started has gone.
+    port = int(owner_env["QUADZEN_VIEWER_PORT"])
+    wait_until("the viewer's port to close", lambda: not _viewer._listening(port), timeout=10)
 
 
 def test_quadzen_viewer_keep_leaves_the_viewer_running(
