@@ -196,9 +196,8 @@ impl Plant {
             _ => 1.0,
         };
         let rotor = rigid_body::drag_acceleration(&r, &v_air_body, &self.drag, scale);
-        // (l): the quadratic airframe drag, -R K |v_air| R^T v_air.
-        let k = Vec3::from(self.params.drag_quadratic);
-        rotor - r * (v_air_body.norm() * k.component_mul(&v_air_body))
+        let k = V3::of(&Vec3::from(self.params.drag_quadratic));
+        rotor - r * airframe_drag::quadratic(k, V3::of(&v_air_body)).vec3() // (l)
     }
 
     /// The mass-normalised collective thrust acting now, including the k_h term, m/s^2.
