@@ -1,12 +1,10 @@
 //! `quadzen identify`: the command-line front of `quadzen-identify` (P §VI): a progress bar,
 //! a summary, and the coefficients as a `[controller]` TOML fragment.
 
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use quadzen_identify::{
     Coefficient, IdentifyConfig, IdentifyOutcome, IterationRecord, controller_toml, drag_list, identify,
     read_controller_toml,
@@ -15,6 +13,7 @@ use quadzen_sim::control::DragCoefficients;
 use quadzen_sim::scenario::ControllerVariant;
 
 use crate::scenarios;
+use crate::search_args::SearchArgs;
 
 #[derive(Debug, Args)]
 pub struct IdentifyArgs {
@@ -45,18 +44,8 @@ pub struct IdentifyArgs {
     /// Stop after this many Nelder-Mead iterations in all (resumed ones included).
     #[arg(long, default_value_t = 200)]
     pub max_iter: u64,
-    /// Save the search here after every iteration; rerunning with the same file continues it.
-    #[arg(long)]
-    pub checkpoint: Option<PathBuf>,
-    /// Write the coefficients as a scenario `[controller]` TOML fragment.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Flights at once (default: one per core). The result does not depend on it.
-    #[arg(long, default_value_t = 0)]
-    pub jobs: usize,
-    /// Print the outcome, with every iteration's record, as JSON.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub search: SearchArgs,
 }
 
 /// `--params`, parsed.
@@ -91,17 +80,12 @@ pub fn exec(args: &IdentifyArgs) -> Result<()> {
     config.warmup_loops = args.warmup_loops;
     config.tol = args.tol;
     config.max_iter = args.max_iter;
-    config.checkpoint.clone_from(&args.checkpoint);
-    config.parallelism = args.jobs;
+    config.checkpoint.clone_from(&args.search.checkpoint);
+    config.parallelism = args.search.jobs;
     config.validate()?;
     let params = names(&config.params);
 
-    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(config.max_iter) };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] iteration {pos}/{len}  {msg}")
-            .context("progress bar template")?
-            .progress_chars("=> "),
-    );
+    let bar = args.search.progress_bar(config.max_iter)?;
     let started = Instant::now();
     let outcome = identify(&config, |r| {
         // Message first: a redraw may come between the two calls.
@@ -112,12 +96,12 @@ pub fn exec(args: &IdentifyArgs) -> Result<()> {
     let outcome = outcome.with_context(|| format!("identifying {params} on scenario `{}`", config.scenario.name()))?;
     let elapsed = started.elapsed();
 
-    if let Some(path) = &args.out {
+    if let Some(path) = &args.search.out {
         let text = controller_toml(&outcome, config.scenario.name(), &params);
         std::fs::write(path, &text).with_context(|| format!("writing {}", path.display()))?;
         check_fragment(path, &outcome.coefficients)?;
     }
-    if args.json {
+    if args.search.json {
         let value = serde_json::json!({
             "scenario": config.scenario.name(),
             "params": params,
@@ -182,7 +166,7 @@ fn print_summary(args: &IdentifyArgs, config: &IdentifyConfig, o: &IdentifyOutco
         Ok(()) => println!("fly with   quadzen fly --scenario {} --drag={}", args.scenario, drag_list(&d)),
         Err(e) => println!("not flyable as identified: {e}"),
     }
-    if let Some(path) = &args.out {
+    if let Some(path) = &args.search.out {
         println!("wrote      {} (a [controller] table for a scenario file)", path.display());
     }
 }

@@ -10,6 +10,7 @@ mod fly;
 mod identify;
 mod router;
 mod scenarios;
+mod search_args;
 mod serve;
 mod servers;
 mod speed_table;

@@ -6,7 +6,6 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use quadzen_identify::{
     Evaluation, FIRST_HELD_OUT_SEED, Gain, IdentifyError, IterationRecord, TuneConfig, TuneOutcome, gains_toml,
     held_out_scenario, read_controller_toml, tune,
@@ -15,6 +14,7 @@ use quadzen_sim::control::Gains;
 use quadzen_sim::scenario::Scenario;
 
 use crate::scenarios;
+use crate::search_args::SearchArgs;
 
 #[derive(Debug, Args)]
 pub struct TuneArgs {
@@ -46,18 +46,8 @@ pub struct TuneArgs {
     /// Stop after this many Nelder-Mead iterations in all (resumed ones included).
     #[arg(long, default_value_t = 100)]
     pub max_iter: u64,
-    /// Save the search here after every iteration; rerunning with the same file continues it.
-    #[arg(long)]
-    pub checkpoint: Option<PathBuf>,
-    /// Write the gains as a scenario `[controller]` TOML fragment.
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Flights at once (default: one per core). The result does not depend on it.
-    #[arg(long, default_value_t = 0)]
-    pub jobs: usize,
-    /// Print the outcome, with every iteration's record, as JSON.
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub search: SearchArgs,
 }
 
 /// `--seeds`, parsed.
@@ -109,16 +99,11 @@ pub fn exec(args: &TuneArgs) -> Result<()> {
     config.duration = args.duration;
     config.tol = args.tol;
     config.max_iter = args.max_iter;
-    config.checkpoint.clone_from(&args.checkpoint);
-    config.parallelism = args.jobs;
+    config.checkpoint.clone_from(&args.search.checkpoint);
+    config.parallelism = args.search.jobs;
     config.validate()?;
 
-    let bar = if args.json { ProgressBar::hidden() } else { ProgressBar::new(config.max_iter) };
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] iteration {pos}/{len}  {msg}")
-            .context("progress bar template")?
-            .progress_chars("=> "),
-    );
+    let bar = args.search.progress_bar(config.max_iter)?;
     let started = Instant::now();
     let outcome = tune(&config, |r| {
         bar.set_message(progress_message(r, &config.params));
@@ -139,11 +124,11 @@ pub fn exec(args: &TuneArgs) -> Result<()> {
         args.duration.map_or(String::new(), |d| format!(" --duration {d}")),
         seconds
     );
-    if let Some(path) = &args.out {
+    if let Some(path) = &args.search.out {
         std::fs::write(path, gains_toml(&outcome, &how)).with_context(|| format!("writing {}", path.display()))?;
         check_fragment(path, &outcome.gains)?;
     }
-    if args.json {
+    if args.search.json {
         let value =
             serde_json::json!({ "scenarios": names, "seeds": config.seeds, "seconds": seconds, "outcome": outcome });
         println!("{value}");
@@ -236,7 +221,7 @@ fn print_summary(args: &TuneArgs, o: &TuneOutcome, seconds: f64) {
         "gains      kp_xy {:.3}  kd_xy {:.3}  kp_z {:.3}  kd_z {:.3}  k_rp {:.3}  k_yaw {:.3}  ki_xy {:.3}  ki_z {:.3}",
         g.kp_xy, g.kd_xy, g.kp_z, g.kd_z, g.k_rp, g.k_yaw, g.ki_xy, g.ki_z
     );
-    if let Some(path) = &args.out {
+    if let Some(path) = &args.search.out {
         println!("wrote      {} (a [controller] table for a scenario file or the env's overrides)", path.display());
     }
 }
